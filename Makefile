@@ -1,0 +1,47 @@
+# gesturelab: one-command set-up, demo and tests on a fresh Debian machine with Python 3.11+.
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed-stamp
+# Debian packages the project needs: Chromium for the browser tests and the clip playback check,
+# ffmpeg for ffprobe in the stimulus checks, espeak-ng for optional speech tracks, Mesa for EGL rendering.
+APT_PACKAGES := chromium ffmpeg espeak-ng libegl1 libgl1-mesa-dri libgles2
+
+.PHONY: setup system-deps demo test lint bench clean
+
+setup: system-deps $(STAMP)
+
+system-deps:
+	@missing=""; for p in $(APT_PACKAGES); do \
+	  dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+	if [ -n "$$missing" ]; then \
+	  if [ "$$(id -u)" = "0" ]; then \
+	    echo "installing Debian packages:$$missing"; \
+	    DEBIAN_FRONTEND=noninteractive apt-get update -q && \
+	    DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends $$missing; \
+	  else echo "warning: missing Debian packages (run as root to install):$$missing"; fi; \
+	fi
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e ".[test]"
+	touch $(STAMP)
+
+demo: setup
+	$(VENV)/bin/gesturelab demo
+
+test: setup
+	PYOPENGL_PLATFORM=egl $(PY) -m pytest -q
+
+lint: setup
+	$(VENV)/bin/ruff check .
+
+bench: setup
+	PYOPENGL_PLATFORM=egl $(PY) bench/synthesis.py
+	PYOPENGL_PLATFORM=egl $(PY) bench/render.py
+	$(PY) bench/app.py
+	$(PY) bench/analysis.py
+
+clean:
+	rm -rf $(VENV) .pytest_cache .ruff_cache build *.egg-info
