@@ -72,6 +72,21 @@ def _check_track(track: tuple[ArmKey, ...], arm: str) -> None:
                 raise ValueError(f"{where}: {name} must be in [-1, 1], got {v!r}")
 
 
+def _at_rest(track: tuple[ArmKey, ...]) -> np.ndarray:
+    """Mask of keys where the arm is at rest: a ``rest`` key and a key leaving that same pose.
+
+    An arm at rest does not move, so these keys get zero spline tangents (tension 1). Without
+    this, a long rest between two gestures is one Kochanek-Bartels segment whose end tangents
+    come from the neighbouring movements, and the wrist wanders tens of centimetres during the
+    "rest" (28 cm behind the body was measured on accents.xml at oac = 0.25).
+    """
+    mask = np.zeros(len(track), dtype=bool)
+    for i, k in enumerate(track):
+        leaving = i > 0 and track[i - 1].phase == "rest" and tuple(k.wrist) == tuple(track[i - 1].wrist)
+        mask[i] = k.phase == "rest" or leaving
+    return mask
+
+
 def _arm_frames(
     track: tuple[ArmKey, ...],
     side: str,
@@ -87,6 +102,7 @@ def _arm_frames(
     wrist = np.array([k.wrist for k in track], dtype=float)
     swivel = np.array([k.swivel for k in track], dtype=float)
     params = np.array([(k.tension, k.continuity, k.bias) for k in track], dtype=float)
+    params[_at_rest(track)] = (1.0, 0.0, 0.0)
 
     # Unreachable key targets are pulled back first (REFERENCE.md "Gesture space"), so the spline
     # runs through reachable keys; IK clamps again per frame where the spline itself overshoots.
