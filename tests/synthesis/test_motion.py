@@ -273,3 +273,27 @@ def test_palm_rotation_of_the_left_hand_mirrors_the_right(palm_name: str) -> Non
         d = np.tile(palm.palm_direction(palm_name, side), (100, 1))
         wrist[side] = palm.wrist_rotation(*palm.wrist_angles(arm.forearm_global, d, side))
     np.testing.assert_allclose(wrist["left"], mirror @ wrist["right"] @ mirror, atol=1e-12)
+
+
+def test_arm_stays_at_rest_through_a_long_pause_between_gestures():
+    """Rest keys pin the arm: a long rest between two movements is not a spline excursion."""
+    from synthesis.plan import ArmKey, GesturePlan
+
+    rest = (-0.2, 0.07, 0.05)
+    out = (-0.35, 0.45, 0.35)
+
+    def key(t: float, w: tuple[float, float, float], phase: str) -> ArmKey:
+        return ArmKey(time=t, wrist=w, swivel=0.35, palm="inward", hand_shape="relaxed",
+                      phase=phase)
+
+    track = (
+        key(0.0, rest, "rest"), key(0.6, out, "stroke_end"), key(1.2, rest, "rest"),
+        key(9.0, rest, "preparation"), key(9.6, out, "stroke_end"), key(10.2, rest, "rest"),
+    )
+    from synthesis.motion import animate
+
+    anim = animate(GesturePlan(duration=10.5, right=track, left=()))
+    w = anim.joint_positions("r_wrist")
+    during_rest = (anim.times >= 1.2) & (anim.times <= 9.0)
+    # the wrist sits where the IK puts the rest key for the whole pause
+    assert np.abs(w[during_rest] - w[during_rest][0]).max() < 1e-9
