@@ -1,0 +1,126 @@
+"""The public Python API of the synthesis package (CONTRACTS.md "Python API").
+
+``plan_*`` stop at the GesturePlan (what, when, where); ``synthesize_*`` also run the motion layer
+and return an :class:`Animation` whose ``meta`` records the profile, the expressivity in force, the
+agent and the source, so every clip can be traced back to its inputs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from .agents import Agent, resolve_agent
+from .animation import DEFAULT_FPS, Animation
+from .expressivity import Expressivity
+from .lexicon import Lexicon, load_lexicon
+from .markup import Utterance, parse_utterance
+from .plan import GesturePlan
+from .planner import plan_single, plan_tags
+from .profiles import Profile, load_profile
+
+_LEXICON: Lexicon | None = None
+
+
+def default_lexicon() -> Lexicon:
+    """The shipped lexicon, loaded once."""
+    global _LEXICON
+    if _LEXICON is None:
+        _LEXICON = load_lexicon()
+    return _LEXICON
+
+
+def _profile(profile: str | Path | Profile | None, agent: Agent) -> Profile:
+    if isinstance(profile, Profile):
+        return profile
+    return load_profile(profile or agent.profile or "paper-2005")
+
+
+def _lexicon(lexicon: Lexicon | str | Path | None) -> Lexicon:
+    if isinstance(lexicon, Lexicon):
+        return lexicon
+    return default_lexicon() if lexicon is None else load_lexicon(lexicon)
+
+
+def _expressivity(agent: Agent, *layers: Mapping[str, Any] | None) -> Expressivity:
+    e = agent.expressivity
+    for layer in layers:
+        e = Expressivity.from_mapping(dict(layer or {}), base=e)
+    return e
+
+
+def plan_gesture(name: str, expressivity: Mapping[str, float] | None = None,
+                 profile: str | Path | Profile | None = "paper-2005",
+                 agent: Agent | str | Path | None = None,
+                 lexicon: Lexicon | str | Path | None = None) -> GesturePlan:
+    """Plan one lexicon gesture with speech-free timing, starting and ending at rest."""
+    ag = resolve_agent(agent)
+    prof = _profile(profile, ag)
+    lex = _lexicon(lexicon)
+    g = lex[name]
+    e = _expressivity(ag, expressivity)
+    meta = {"profile": prof.name, "expressivity": e.as_dict(), "source": f"lexeme:{name}",
+            "agent": ag.name, "lexeme": name}
+    return plan_single(g, e, prof, ag, meta)
+
+
+def plan_utterance(path_or_xml: str | Path | Utterance, agent: Agent | str | Path | None = None,
+                   expressivity: Mapping[str, float] | None = None,
+                   profile: str | Path | Profile | None = "paper-2005",
+                   lexicon: Lexicon | str | Path | None = None,
+                   conflicts: str = "error") -> GesturePlan:
+    """Plan the gestures of an APML-like utterance (a file path or an XML string).
+
+    Expressivity layers, later wins: agent defaults < values on <utterance> < ``expressivity`` <
+    values on a function tag (local, as the paper's tag-level expressivity).
+    """
+    ag = resolve_agent(agent)
+    prof = _profile(profile, ag)
+    lex = _lexicon(lexicon)
+    u = path_or_xml if isinstance(path_or_xml, Utterance) else parse_utterance(path_or_xml)
+    turn = _expressivity(ag, u.expressivity, expressivity)
+    meta = {"profile": prof.name, "expressivity": turn.as_dict(), "source": u.source,
+            "agent": ag.name, "words": [(w.text, w.start, w.end) for w in u.words]}
+    return plan_tags(u, lex, turn, prof, ag, conflicts, meta)
+
+
+def animate_plan(plan: GesturePlan, profile: Profile | str | Path = "paper-2005",
+                 fps: float = DEFAULT_FPS) -> Animation:
+    """Run the motion layer on a plan and carry the plan's gestures and meta over."""
+    try:
+        from .motion import animate
+    except ImportError as exc:  # pragma: no cover - only while the motion layer is missing
+        raise RuntimeError(f"synthesis.motion is not available: {exc}") from exc
+    prof = profile if isinstance(profile, Profile) else load_profile(profile)
+    if not fps > 0:
+        raise ValueError(f"fps must be positive, got {fps}")
+    anim = animate(plan, fps=fps, reach_fraction=prof.body.reach_fraction)
+    meta = {**dict(anim.meta), **dict(plan.meta), "fps": fps}
+    return replace(anim, gestures=plan.gestures, meta=meta)
+
+
+def synthesize_gesture(name: str, expressivity: Mapping[str, float] | None = None,
+                       profile: str | Path | Profile | None = "paper-2005",
+                       agent: Agent | str | Path | None = None, fps: float = DEFAULT_FPS,
+                       lexicon: Lexicon | str | Path | None = None) -> Animation:
+    """One gesture from rest to rest (speech-free timing) as an Animation."""
+    ag = resolve_agent(agent)
+    prof = _profile(profile, ag)
+    plan = plan_gesture(name, expressivity, prof, ag, lexicon)
+    return animate_plan(plan, prof, fps)
+
+
+def synthesize_utterance(path_or_xml: str | Path | Utterance,
+                         agent: Agent | str | Path | None = None,
+                         expressivity: Mapping[str, float] | None = None,
+                         profile: str | Path | Profile | None = "paper-2005",
+                         fps: float = DEFAULT_FPS,
+                         lexicon: Lexicon | str | Path | None = None,
+                         conflicts: str = "error") -> Animation:
+    """The gestures of an utterance as an Animation (covers the speech and all gestures)."""
+    ag = resolve_agent(agent)
+    prof = _profile(profile, ag)
+    plan = plan_utterance(path_or_xml, ag, expressivity, prof, lexicon, conflicts)
+    return animate_plan(plan, prof, fps)
