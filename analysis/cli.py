@@ -1,0 +1,161 @@
+"""`gesturelab analyze`: the report from an export, and `gesturelab analyze power` for planning.
+
+The group falls back to its ``run`` subcommand when the first argument is not a subcommand name,
+so ``gesturelab analyze responses.csv -o OUT`` and ``gesturelab analyze power ...`` both work.
+A database URL (anything containing ``://``) is handed to ``url_loader``, which the composition
+layer provides (analysis never imports the study app).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from fractions import Fraction
+from pathlib import Path
+
+import click
+import pandas as pd
+
+from .scoring import DIMENSIONS
+
+
+class DefaultGroup(click.Group):
+    """A group that runs ``default_command`` when the first argument names no subcommand."""
+
+    default_command = "run"
+
+    def resolve_command(self, ctx: click.Context, args: list[str]):  # type: ignore[override]
+        if args and args[0] in self.commands:
+            return super().resolve_command(ctx, args)
+        return self.default_command, self.commands[self.default_command], args
+
+
+def _parse_probability(text: str, what: str) -> float:
+    try:
+        value = float(Fraction(text.strip()))
+    except (ValueError, ZeroDivisionError):
+        raise click.BadParameter(f"{what} must be a number or a fraction like 1/12 (got {text!r})") from None
+    if not 0 < value < 1:
+        raise click.BadParameter(f"{what} must be between 0 and 1 exclusive (got {text!r})")
+    return value
+
+
+def _chance_option(ctx: click.Context, param: click.Parameter, value: str | None) -> float | None:
+    return None if value is None else _parse_probability(value, "--chance")
+
+
+def build_analyze_command(url_loader: Callable[[str], pd.DataFrame] | None = None) -> click.Group:
+    """The ``analyze`` click group; ``url_loader(url)`` returns the export of a study database."""
+
+    @click.group(name="analyze", cls=DefaultGroup, invoke_without_command=False,
+                 context_settings={"ignore_unknown_options": True, "help_option_names": ["-h", "--help"]})
+    def analyze_group() -> None:
+        """Recognition rates, statistics and a report: `analyze SOURCE -o OUT`, or `analyze power`."""
+
+    @analyze_group.command(name="run", context_settings={"help_option_names": ["-h", "--help"]})
+    @click.argument("source")
+    @click.option("-o", "--out", "out_dir", required=True, type=click.Path(file_okay=False, path_type=Path),
+                  help="Report folder (created).")
+    @click.option("--config", type=click.Path(dir_okay=False, path_type=Path),
+                  help="Study config TOML: its [exclusions] table is applied and its hash reported.")
+    @click.option("--chance", callback=_chance_option, help="Override the strict chance level (e.g. 1/12).")
+    @click.option("--bootstrap", default=2000, show_default=True, type=click.IntRange(min=0),
+                  help="Participant-cluster bootstrap rounds (0 = none).")
+    @click.option("--seed", default=0, show_default=True, type=int, help="Bootstrap seed.")
+    @click.option("--mixed/--no-mixed", default=None,
+                  help="Fit the Bayesian mixed model (default: only up to 10000 test trials).")
+    def run(source: str, out_dir: Path, config: Path | None, chance: float | None, bootstrap: int,
+            seed: int, mixed: bool | None) -> None:
+        """Analyse SOURCE (an export CSV, or a study database URL) into the report folder OUT."""
+        from .exclude import ExclusionRulesError
+        from .load import ResponseDataError
+        from .report import AnalysisError, analyze
+
+        data: str | pd.DataFrame = source
+        if "://" in source:
+            if url_loader is None:
+                raise click.ClickException(f"{source}: database URLs need the gesturelab command "
+                                           "(this analyze command has no database loader); export a CSV first")
+            try:
+                data = url_loader(source)
+            except Exception as exc:  # noqa: BLE001 - any failure of the loader is the user's database
+                raise click.ClickException(f"{source}: cannot read the study database: {exc}") from None
+        elif not Path(source).is_file():
+            raise click.ClickException(f"{source}: no such file")
+        if config is not None and not config.is_file():
+            raise click.ClickException(f"{config}: study config not found")
+        try:
+            result = analyze(data, out_dir, config=config, chance=chance, bootstrap=bootstrap, seed=seed, mixed=mixed)
+        except (ResponseDataError, ExclusionRulesError, AnalysisError) as exc:
+            raise click.ClickException(str(exc)) from None
+        except OSError as exc:
+            raise click.ClickException(f"cannot write the report to {out_dir}: {exc}") from None
+        click.echo(result.summary())
+        click.echo(f"report: {Path(out_dir) / 'report.html'}")
+
+    @analyze_group.command(name="power", context_settings={"help_option_names": ["-h", "--help"]})
+    @click.option("--rate", "rates", multiple=True, default=("0.3",), show_default=True,
+                  help="Expected population recognition rate: X for every dimension, or CODE=X (repeatable).")
+    @click.option("--dimensions", default=",".join(DIMENSIONS), show_default=True,
+                  help="Comma-separated dimension codes tested (the Holm family).")
+    @click.option("--options", "n_options", default=13, show_default=True, type=click.IntRange(min=2),
+                  help="Answer options per trial; chance = 1/options.")
+    @click.option("--chance", callback=_chance_option, help="Chance level (overrides --options).")
+    @click.option("--trials", default=4, show_default=True, type=click.IntRange(min=1),
+                  help="Test trials per participant per dimension.")
+    @click.option("--alpha", default=0.05, show_default=True, type=click.FloatRange(0, 1, min_open=True, max_open=True))
+    @click.option("--power", "target", default=0.8, show_default=True,
+                  type=click.FloatRange(0, 1, min_open=True, max_open=True), help="Target power.")
+    @click.option("--participant-sd", default=0.5, show_default=True, type=click.FloatRange(min=0),
+                  help="SD of the participant effect (logit scale) in the simulation.")
+    @click.option("--simulations", default=1000, show_default=True, type=click.IntRange(min=0),
+                  help="Simulated studies per candidate N (0 = analytic only).")
+    @click.option("--max-participants", default=1000, show_default=True, type=click.IntRange(min=1))
+    @click.option("--seed", default=0, show_default=True, type=int)
+    @click.option("-o", "--out", "out_csv", type=click.Path(dir_okay=False, path_type=Path), help="Also write CSV.")
+    @click.option("--json", "as_json", is_flag=True, help="Print JSON instead of a table.")
+    def power(rates: tuple[str, ...], dimensions: str, n_options: int, chance: float | None, trials: int,
+              alpha: float, target: float, participant_sd: float, simulations: int, max_participants: int,
+              seed: int, out_csv: Path | None, as_json: bool) -> None:
+        """Participants needed to show each dimension above chance (exact test, Holm, simulation)."""
+        from .power import plan_participants
+
+        dims = [d.strip() for d in dimensions.split(",") if d.strip()]
+        bad = [d for d in dims if d not in DIMENSIONS]
+        if bad or not dims:
+            raise click.BadParameter(f"unknown dimension code(s) {', '.join(bad) or '(none)'}; "
+                                     f"allowed: {', '.join(DIMENSIONS)}", param_hint="--dimensions")
+        per: dict[str, float] = {}
+        for item in (r for r in rates if "=" not in r):  # plain values first: they apply to all
+            per.update(dict.fromkeys(dims, _parse_probability(item, "--rate")))
+        for item in (r for r in rates if "=" in r):  # then CODE=X overrides one dimension
+            code, _, val = item.partition("=")
+            code = code.strip()
+            if code not in dims:
+                raise click.BadParameter(f"{code!r} is not among the tested dimensions {', '.join(dims)}",
+                                         param_hint="--rate")
+            per[code] = _parse_probability(val, "--rate")
+        missing = [d for d in dims if d not in per]
+        if missing:
+            raise click.BadParameter(f"no rate for {', '.join(missing)}", param_hint="--rate")
+        p0 = chance if chance is not None else 1.0 / n_options
+        try:
+            plan = plan_participants({d: per[d] for d in dims}, chance=p0, trials=trials, alpha=alpha, power=target,
+                                     participant_sd=participant_sd, simulations=simulations, seed=seed,
+                                     max_participants=max_participants, simulate=simulations > 0)
+        except ValueError as exc:
+            raise click.ClickException(str(exc)) from None
+        if out_csv is not None:
+            plan.table.to_csv(out_csv, index=False)
+        if as_json:
+            records = json.loads(plan.table.to_json(orient="records"))
+            click.echo(json.dumps({"settings": plan.settings, "rows": records}, indent=2))
+        else:
+            click.echo(f"chance {p0:.4g}, {trials} trials per participant per dimension, alpha {alpha:g}, "
+                       f"power {target:g}, Holm over {len(dims)} dimension(s); "
+                       f"simulation: participant sd {participant_sd:g}, {simulations} studies per N")
+            shown = plan.table.astype(object).where(plan.table.notna(), "-")
+            click.echo(shown.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
+            click.echo("n_* = participants needed (- = more than --max-participants or not computed)")
+
+    return analyze_group

@@ -1,0 +1,169 @@
+"""Participant exclusions declared in the study config's ``[exclusions]`` table.
+
+The study app's dashboard and the analysis both call :func:`apply_exclusions`, so a participant
+flagged on the dashboard is exactly one left out of the report. Exclusion is per participant (a
+speeder *trial* is flagged in the ``speeder`` column but kept unless its participant is excluded),
+and every reason that applies is logged, not only the first.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .load import ensure_loaded
+
+
+class ExclusionRulesError(ValueError):
+    """An ``[exclusions]`` table with an unknown name or an out-of-range value."""
+
+
+@dataclass(frozen=True)
+class ExclusionRules:
+    """Thresholds of the ``[exclusions]`` table (0 disables the two accuracy rules)."""
+
+    min_catch_accuracy: float = 0.5
+    min_attention_accuracy: float = 1.0
+    rt_floor_ms: float = 800
+    max_speeder_fraction: float = 0.25
+    require_complete: bool = True
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, object], *, source: str = "[exclusions]") -> ExclusionRules:
+        """Rules from a mapping; unknown names, wrong types and out-of-range values are errors."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ExclusionRulesError(
+                f"{source}: unknown exclusion rule(s) {', '.join(unknown)}; allowed: {', '.join(sorted(known))}")
+        kwargs: dict[str, object] = {}
+        for name, value in values.items():
+            if name == "require_complete":
+                if not isinstance(value, bool):
+                    raise ExclusionRulesError(f"{source}: require_complete must be true or false (got {value!r})")
+                kwargs[name] = value
+                continue
+            if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+                raise ExclusionRulesError(f"{source}: {name} must be a number (got {value!r})")
+            high = math.inf if name == "rt_floor_ms" else 1.0
+            if not 0 <= value <= high:
+                rng = "0 or more" if name == "rt_floor_ms" else "between 0 and 1"
+                raise ExclusionRulesError(f"{source}: {name} must be {rng} (got {value!r})")
+            kwargs[name] = float(value)
+        return cls(**kwargs)  # type: ignore[arg-type]
+
+    @classmethod
+    def from_study_config(cls, path: str | Path) -> ExclusionRules:
+        """Rules from the ``[exclusions]`` table of a study config TOML (defaults if absent)."""
+        path = Path(path)
+        try:
+            data = tomllib.loads(path.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise ExclusionRulesError(f"{path}: study config not found") from None
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+            raise ExclusionRulesError(f"{path}: not valid TOML: {exc}") from None
+        table = data.get("exclusions", {})
+        if not isinstance(table, dict):
+            raise ExclusionRulesError(f"{path}: [exclusions] must be a table")
+        return cls.from_mapping(table, source=f"{path} [exclusions]")
+
+    def as_dict(self) -> dict[str, object]:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+@dataclass(frozen=True)
+class ExclusionResult:
+    """Rows of the participants kept, the log of exclusions, and per-participant figures."""
+
+    kept: pd.DataFrame
+    log: pd.DataFrame
+    excluded_ids: tuple[str, ...]
+    participants: pd.DataFrame
+    rules: ExclusionRules
+
+
+LOG_COLUMNS = ("participant_id", "reason", "detail")
+
+
+def participant_flags(df: pd.DataFrame, rules: ExclusionRules | None = None) -> pd.DataFrame:
+    """One row per participant: status, catch/attention accuracy, speeder fraction, reasons.
+
+    Accuracies are NaN for a participant without such trials (the rule then does not apply).
+    """
+    rules = rules or ExclusionRules()
+    df = ensure_loaded(df)
+    g = df.groupby("participant_id", sort=True)
+    pids = pd.Index(sorted(df["participant_id"].unique()), name="participant_id")
+
+    def acc(kind: str) -> tuple[pd.Series, pd.Series]:
+        sub = df[df["kind"] == kind].groupby("participant_id")["correct"]
+        return sub.sum().reindex(pids, fill_value=0), sub.size().reindex(pids, fill_value=0)
+
+    catch_ok, catch_n = acc("catch")
+    att_ok, att_n = acc("attention")
+    test = df[df["kind"] == "test"]
+    fast = (test["rt_ms"] < rules.rt_floor_ms).groupby(test["participant_id"])
+    speed_n = fast.sum().reindex(pids, fill_value=0)
+    test_n = fast.size().reindex(pids, fill_value=0)
+    status = g["participant_status"].first().reindex(pids)
+    out = pd.DataFrame({
+        "status": status,
+        "n_test": test_n.astype(np.int64),
+        "catch_correct": catch_ok.astype(np.int64), "catch_n": catch_n.astype(np.int64),
+        "catch_accuracy": (catch_ok / catch_n.where(catch_n > 0)).astype(float),
+        "attention_correct": att_ok.astype(np.int64), "attention_n": att_n.astype(np.int64),
+        "attention_accuracy": (att_ok / att_n.where(att_n > 0)).astype(float),
+        "speeder_trials": speed_n.astype(np.int64),
+        "speeder_fraction": (speed_n / test_n.where(test_n > 0)).astype(float),
+    }, index=pids)
+    reasons: list[list[tuple[str, str]]] = [[] for _ in range(len(out))]
+    for k, (pid, r) in enumerate(out.iterrows()):
+        del pid
+        if rules.require_complete and r["status"] != "completed":
+            reasons[k].append(("incomplete", f"status {r['status']}"))
+        if rules.min_catch_accuracy > 0 and r["catch_n"] > 0 and r["catch_accuracy"] < rules.min_catch_accuracy:
+            reasons[k].append(("catch", f"{r['catch_correct']}/{r['catch_n']} catch trials answered "
+                               f"'no difference' ({r['catch_accuracy']:.0%} < {rules.min_catch_accuracy:.0%})"))
+        if (rules.min_attention_accuracy > 0 and r["attention_n"] > 0
+                and r["attention_accuracy"] < rules.min_attention_accuracy):
+            reasons[k].append(("attention", f"{r['attention_correct']}/{r['attention_n']} attention trials "
+                               f"answered as instructed ({r['attention_accuracy']:.0%} < "
+                               f"{rules.min_attention_accuracy:.0%})"))
+        if r["n_test"] > 0 and r["speeder_fraction"] > rules.max_speeder_fraction:
+            reasons[k].append(("speeder", f"{r['speeder_trials']}/{r['n_test']} test trials faster than "
+                               f"{rules.rt_floor_ms:g} ms ({r['speeder_fraction']:.0%} > "
+                               f"{rules.max_speeder_fraction:.0%})"))
+    out["excluded"] = pd.Series([bool(x) for x in reasons], index=out.index, dtype=bool)
+    out["reasons"] = [";".join(c for c, _ in x) for x in reasons]
+    out.attrs["reason_details"] = reasons
+    return out
+
+
+def apply_exclusions(df: pd.DataFrame, rules: ExclusionRules | None = None) -> ExclusionResult:
+    """Drop the participants the rules exclude; log each (participant, reason, detail).
+
+    ``df`` may be a raw export frame or a loaded one; the kept rows carry a 0/1 ``speeder``
+    column (test trial faster than ``rt_floor_ms``).
+    """
+    rules = rules or ExclusionRules()
+    df = ensure_loaded(df)
+    flags = participant_flags(df, rules)
+    details = flags.attrs["reason_details"]
+    log_rows = [
+        {"participant_id": pid, "reason": code, "detail": text}
+        for pid, items in zip(flags.index, details, strict=True) for code, text in items
+    ]
+    log = pd.DataFrame(log_rows, columns=list(LOG_COLUMNS))
+    excluded = tuple(flags.index[flags["excluded"].to_numpy(dtype=bool)].tolist())
+    kept = df[~df["participant_id"].isin(excluded)].copy()
+    kept["speeder"] = ((kept["kind"] == "test") & (kept["rt_ms"] < rules.rt_floor_ms)).astype(np.int64)
+    kept.attrs = dict(df.attrs)
+    flags.attrs = {}
+    return ExclusionResult(kept=kept.reset_index(drop=True), log=log, excluded_ids=excluded,
+                           participants=flags, rules=rules)

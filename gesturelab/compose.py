@@ -1,0 +1,20 @@
+"""Commands that join packages: `analyze` reads a database through the study app's export.
+
+analysis never imports study_app; here, at the top, the study app's export is handed to the
+analysis command as the loader for database URLs.
+"""
+
+from __future__ import annotations
+
+import pandas as pd
+
+from analysis.cli import build_analyze_command
+
+
+def _load_from_database(url: str) -> pd.DataFrame:
+    from study_app.export import export_dataframe
+
+    return export_dataframe(url)
+
+
+analyze = build_analyze_command(url_loader=_load_from_database)

@@ -1,0 +1,125 @@
+"""Exclusion rules on hand-made participants, and their validation."""
+
+from __future__ import annotations
+
+import pytest
+from analysis_handmade import attention, catch, frame, row
+
+from analysis.exclude import (
+    ExclusionRules,
+    ExclusionRulesError,
+    apply_exclusions,
+    participant_flags,
+)
+
+
+def participant(pid: str, *, catch_right: int = 4, catch_n: int = 4, attention_ok: bool = True,
+                fast: int = 0, n_test: int = 8, status: str = "completed") -> list[dict]:
+    rows = [row(participant_id=pid, participant_status=status, rt_ms=500 if i < fast else 2500)
+            for i in range(n_test)]
+    rows += [catch(pid, participant_status=status) for _ in range(catch_right)]
+    rows += [catch(pid, "spc", 1, participant_status=status) for _ in range(catch_n - catch_right)]
+    rows.append(attention(pid, "spc", 1 if attention_ok else -1, participant_status=status))
+    return rows
+
+
+@pytest.fixture
+def study():
+    return frame(
+        participant("good")
+        + participant("halfcatch", catch_right=2)           # 2/4 = 0.5: not below 0.5, kept
+        + participant("badcatch", catch_right=1)            # 1/4 < 0.5
+        + participant("inattentive", attention_ok=False)    # 0/1 < 1.0
+        + participant("speeder", fast=3)                    # 3/8 = 0.375 > 0.25
+        + participant("twofast", fast=2)                    # 2/8 = 0.25: not more than 0.25, kept
+        + participant("quit", status="abandoned")
+        + participant("everything", catch_right=0, attention_ok=False, fast=8, status="returned")
+    )
+
+
+def test_default_rules_exclude_the_right_people_for_the_right_reasons(study):
+    res = apply_exclusions(study, ExclusionRules())
+    assert set(res.excluded_ids) == {"badcatch", "inattentive", "speeder", "quit", "everything"}
+    assert set(res.kept["participant_id"]) == {"good", "halfcatch", "twofast"}
+    reasons = {(r.participant_id, r.reason) for r in res.log.itertuples()}
+    assert reasons == {("badcatch", "catch"), ("inattentive", "attention"), ("speeder", "speeder"),
+                       ("quit", "incomplete"), ("everything", "incomplete"), ("everything", "catch"),
+                       ("everything", "attention"), ("everything", "speeder")}
+    detail = res.log.set_index(["participant_id", "reason"]).loc[("badcatch", "catch"), "detail"]
+    assert "1/4" in detail and "25%" in detail
+    assert res.kept["speeder"].sum() == 2  # twofast's two fast test trials are flagged, not dropped
+    assert list(res.log.columns) == ["participant_id", "reason", "detail"]
+
+
+def test_zero_disables_and_thresholds_move(study):
+    off = ExclusionRules(min_catch_accuracy=0, min_attention_accuracy=0, max_speeder_fraction=1.0,
+                         require_complete=False)
+    assert apply_exclusions(study, off).excluded_ids == ()
+    strict = ExclusionRules(min_catch_accuracy=0.75, max_speeder_fraction=0.2)
+    ids = set(apply_exclusions(study, strict).excluded_ids)
+    assert {"halfcatch", "twofast"} <= ids
+    floor = ExclusionRules(rt_floor_ms=400)  # the 500 ms trials are no longer speeder trials
+    assert "speeder" not in apply_exclusions(study, floor).excluded_ids
+
+
+def test_flags_table_gives_the_figures(study):
+    f = participant_flags(study)
+    assert f.loc["halfcatch", "catch_accuracy"] == 0.5
+    assert f.loc["speeder", "speeder_fraction"] == pytest.approx(3 / 8)
+    assert f.loc["good", "excluded"] is False or not f.loc["good", "excluded"]
+    assert f.loc["everything", "reasons"] == "incomplete;catch;attention;speeder"
+
+
+def test_from_mapping_validates_names_and_ranges():
+    r = ExclusionRules.from_mapping({"min_catch_accuracy": 0.6, "require_complete": False, "rt_floor_ms": 500})
+    assert (r.min_catch_accuracy, r.require_complete, r.rt_floor_ms) == (0.6, False, 500)
+    with pytest.raises(ExclusionRulesError, match="unknown exclusion rule.*min_catch_acuracy"):
+        ExclusionRules.from_mapping({"min_catch_acuracy": 0.5})
+    with pytest.raises(ExclusionRulesError, match="max_speeder_fraction must be between 0 and 1"):
+        ExclusionRules.from_mapping({"max_speeder_fraction": 1.5})
+    with pytest.raises(ExclusionRulesError, match="rt_floor_ms must be 0 or more"):
+        ExclusionRules.from_mapping({"rt_floor_ms": -1})
+    with pytest.raises(ExclusionRulesError, match="require_complete must be true or false"):
+        ExclusionRules.from_mapping({"require_complete": "yes"})
+    with pytest.raises(ExclusionRulesError, match="must be a number"):
+        ExclusionRules.from_mapping({"min_catch_accuracy": "high"})
+
+
+def test_from_study_config_reads_only_the_exclusions_table(tmp_path):
+    p = tmp_path / "study.toml"
+    p.write_text('[study]\nname = "x"\nmin_catch_accuracy = 0.9\n\n[exclusions]\nrt_floor_ms = 650\n'
+                 "require_complete = false\n")
+    r = ExclusionRules.from_study_config(p)
+    assert r == ExclusionRules(rt_floor_ms=650, require_complete=False)
+    q = tmp_path / "none.toml"
+    q.write_text('[study]\nname = "y"\n')
+    assert ExclusionRules.from_study_config(q) == ExclusionRules()
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[exclusions\n")
+    with pytest.raises(ExclusionRulesError, match=r"bad\.toml: not valid TOML"):
+        ExclusionRules.from_study_config(bad)
+    wrong = tmp_path / "wrong.toml"
+    wrong.write_text("[exclusions]\nmin_attention_accuracy = 2\n")
+    with pytest.raises(ExclusionRulesError, match=r"wrong\.toml \[exclusions\]: min_attention_accuracy"):
+        ExclusionRules.from_study_config(wrong)
+    with pytest.raises(ExclusionRulesError, match="not found"):
+        ExclusionRules.from_study_config(tmp_path / "missing.toml")
+
+
+def test_raw_export_frames_are_accepted(study):
+    # The dashboard passes the export frame straight in; it is validated first.
+    bad = study.copy()
+    bad.loc[0, "kind"] = "bogus"
+    from analysis.load import ResponseDataError
+    with pytest.raises(ResponseDataError, match="kind"):
+        apply_exclusions(bad, ExclusionRules())
+
+
+def test_an_empty_export_gives_empty_results():
+    # The dashboard calls these before anybody has answered.
+    from analysis.recognition import recognition_table
+
+    empty = frame([])
+    res = apply_exclusions(empty, ExclusionRules())
+    assert res.excluded_ids == () and len(res.kept) == 0 and list(res.log.columns) == ["participant_id", "reason", "detail"]
+    assert len(recognition_table(res.kept)) == 0
