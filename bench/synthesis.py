@@ -152,25 +152,33 @@ def main() -> None:
         stage_table(f"utterance {label}", lambda: plan_utterance(src, profile=profile), profile,
                     args.repeat, tmp)
         lex = load_lexicon()
-        rows = []
+        rows: list[tuple[float, str, float, float, float]] = []
         print(f"\n== single gestures ({len(lex.names())} lexicon entries), synthesis only")
-        print(f"{'gesture':<18}{'anim s':>8}{'plan s':>10}{'animate s':>11}{'x real time':>13}"
-              f"{'all stages x RT':>17}")
+        print(f"{'gesture':<18}{'anim s':>8}{'frames':>8}{'plan ms':>9}{'animate ms':>12}"
+              f"{'x real time':>13}{'synth / numpy FK':>18}{'all stages x RT':>17}")
         for name in lex.names():
             t_plan, plan = best_of(lambda n=name: plan_gesture(n, profile=profile), args.repeat)
             t_anim, anim = best_of(lambda p=plan: animate_plan(p, profile), args.repeat)
+            assert isinstance(anim, Animation)
             t_feat = best_of(lambda a=anim: compute_features(fresh(a)), args.repeat)[0]
             t_exp = sum(best_of(lambda w=w, a=anim, s=s: w(a, tmp / f"g{s}"), args.repeat)[0]
                         for w, s in ((write_bvh, ".bvh"), (write_gltf, ".glb"),
                                      (write_bap, ".bap"), (write_json, ".json")))
-            dur = anim.duration  # type: ignore[union-attr]
+            t_fk = best_of(lambda a=anim: numpy_fk(a), args.repeat)[0]
+            dur = anim.duration
             rt = dur / (t_plan + t_anim)
-            rows.append(rt)
-            print(f"{name:<18}{dur:>8.2f}{t_plan:>10.5f}{t_anim:>11.5f}{rt:>13,.0f}"
+            rows.append((rt, name, t_plan, t_anim, t_fk))
+            print(f"{name:<18}{dur:>8.2f}{anim.n_frames:>8}{t_plan * 1e3:>9.3f}{t_anim * 1e3:>12.3f}"
+                  f"{rt:>13,.0f}{(t_plan + t_anim) / t_fk:>17.1f}x"
                   f"{dur / (t_plan + t_anim + t_feat + t_exp):>17,.0f}")
-        print(f"single gestures: median {statistics.median(rows):,.0f} x, min {min(rows):,.0f} x "
-              f"real time (target {TARGET:,.0f} x): "
-              f"{'all meet' if min(rows) >= TARGET else 'NOT all meet'} the target")
+        rts = [r[0] for r in rows]
+        worst = min(rows)
+        print(f"single gestures: median {statistics.median(rts):,.0f} x, worst {worst[0]:,.0f} x "
+              f"({worst[1]}) real time (target {TARGET:,.0f} x): "
+              f"{'all meet' if worst[0] >= TARGET else 'NOT all meet'} the target")
+        print(f"  per call, median over gestures: plan {statistics.median(r[2] for r in rows) * 1e3:.3f}"
+              f" ms, animate {statistics.median(r[3] for r in rows) * 1e3:.3f} ms, same-run "
+              f"baseline numpy FK of the same frames {statistics.median(r[4] for r in rows) * 1e3:.3f} ms")
 
 
 if __name__ == "__main__":

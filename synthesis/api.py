@@ -8,7 +8,6 @@ agent and the source, so every clip can be traced back to its inputs.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -90,15 +89,16 @@ def animate_plan(plan: GesturePlan, profile: Profile | str | Path = "paper-2005"
                  fps: float = DEFAULT_FPS) -> Animation:
     """Run the motion layer on a plan and carry the plan's gestures and meta over."""
     try:
-        from .motion import animate
+        from .motion import _animate
     except ImportError as exc:  # pragma: no cover - only while the motion layer is missing
         raise RuntimeError(f"synthesis.motion is not available: {exc}") from exc
     prof = profile if isinstance(profile, Profile) else load_profile(profile)
     if not fps > 0:
         raise ValueError(f"fps must be positive, got {fps}")
-    anim = animate(plan, fps=fps, reach_fraction=prof.body.reach_fraction)
-    meta = {**dict(anim.meta), **dict(plan.meta), "fps": fps}
-    return replace(anim, gestures=plan.gestures, meta=meta)
+    # The plan's meta and gestures go straight into the one Animation built (no second
+    # construction and validation of the frames through dataclasses.replace).
+    return _animate(plan, fps, prof.body.reach_fraction, plan.gestures,
+                    {**dict(plan.meta), "fps": fps})
 
 
 def synthesize_gesture(name: str, expressivity: Mapping[str, float] | None = None,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, replace
+from dataclasses import dataclass, fields, replace
 
 from .vocab import DIMENSION_DEFAULTS, DIMENSION_RANGES, DIMENSIONS
 
@@ -55,4 +55,10 @@ class Expressivity:
         return Expressivity.from_mapping(values, base=self)
 
     def as_dict(self) -> dict[str, float]:
-        return asdict(self)
+        # Same as dataclasses.asdict (fields in DIMENSIONS order, plain floats) without its
+        # recursive deep copy, which cost more than the rest of planning a single gesture.
+        return {code: getattr(self, code) for code in DIMENSIONS}
+
+
+if tuple(f.name for f in fields(Expressivity)) != DIMENSIONS:  # as_dict relies on this order
+    raise RuntimeError("Expressivity fields must be exactly vocab.DIMENSIONS, in order")

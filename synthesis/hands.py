@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from .ik import axis_rotation
+from .ik import _rodrigues_joints, _skew
 from .skeleton import FINGER_JOINTS, Skeleton, default_skeleton
 from .vocab import HAND_SHAPES
 
@@ -83,6 +83,18 @@ def hand_pose(shape: str, blend: float = 0.0) -> np.ndarray:
     return (1.0 - w) * base + w * target
 
 
+_SHAPE_TABLE = np.array([SHAPES[s] for s in HAND_SHAPES])
+_SHAPE_TABLE.setflags(write=False)
+
+
+def _hand_poses(shapes: list[str], blends: np.ndarray) -> np.ndarray:
+    """(K, 15) :func:`hand_pose` of K checked (shape, blend) pairs in one pass."""
+    base = _SHAPE_TABLE[[HAND_SHAPES.index(s) for s in shapes]]
+    b = np.asarray(blends, dtype=float)[:, None]
+    w = np.abs(b)
+    return (1.0 - w) * base + w * np.where(b > 0, FIST, LAX)
+
+
 def closure(pose: np.ndarray) -> np.ndarray:
     """Hand closure of (..., 15) flexion angles: 0 open ... 1 fist (as Animation.hand_closure)."""
     return np.clip((np.asarray(pose) / FIST).mean(axis=-1), 0.0, 1.0)
@@ -93,7 +105,29 @@ def finger_rotations(
 ) -> np.ndarray:
     """(N, 15, 3, 3) finger local rotations for (N, 15) flexion angles of one hand."""
     skel = skeleton or default_skeleton()
-    names = skel.finger_joint_names(side)
-    axes = np.array([skel[n].flex_axis for n in names], dtype=float)  # (15, 3)
+    flat = _finger_axes(skel, (side,))
     ang = np.asarray(angles, dtype=float)
-    return axis_rotation(axes, ang)
+    ang = np.broadcast_to(ang, np.broadcast_shapes(ang.shape, (15,)))
+    return _rodrigues_joints(flat, ang).reshape(*ang.shape, 3, 3)
+
+
+_Flat = tuple[np.ndarray, np.ndarray, np.ndarray]
+_AXES_CACHE: dict[tuple[int, tuple[str, ...]], tuple[Skeleton, _Flat]] = {}
+
+
+def _finger_axes(skel: Skeleton, sides: tuple[str, ...]) -> _Flat:
+    """Flat K, K @ K and identity entries (9 per joint) of the finger flexion axes of ``sides``
+    (15 joints each, FINGER_JOINTS order), for ik._rodrigues_joints; built once per skeleton."""
+    key = (id(skel), sides)
+    hit = _AXES_CACHE.get(key)
+    if hit is None or hit[0] is not skel:
+        if len(_AXES_CACHE) > 32:  # only a few skeletons exist; never grow without bound
+            _AXES_CACHE.clear()
+        names = [n for side in sides for n in skel.finger_joint_names(side)]
+        axes = np.array([skel[n].flex_axis for n in names], dtype=float)  # (15 * len(sides), 3)
+        k, k2 = _skew(axes)
+        flat = (k.ravel(), k2.ravel(), np.tile(np.eye(3).ravel(), len(names)))
+        for a in flat:
+            a.setflags(write=False)
+        hit = _AXES_CACHE[key] = (skel, flat)
+    return hit[1]

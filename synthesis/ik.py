@@ -41,9 +41,69 @@ def _check_side(side: str) -> None:
         raise ValueError(f"side must be 'right' or 'left', got {side!r}")
 
 
+def _norm(v: np.ndarray) -> np.ndarray:
+    """(...) Euclidean norm over the last axis (as np.linalg.norm, without its dispatch cost)."""
+    return np.sqrt(np.add.reduce(v * v, axis=-1))
+
+
 def _unit(v: np.ndarray, eps: float = 1e-12) -> np.ndarray:
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
-    return v / np.maximum(n, eps)
+    return v / np.maximum(_norm(v), eps)[..., None]
+
+
+_CYC1 = np.array([1, 2, 0])
+_CYC2 = np.array([2, 0, 1])
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(..., 3) cross product, the same arithmetic as np.cross (a1 b2 - a2 b1, ...) at less cost."""
+    return a.take(_CYC1, -1) * b.take(_CYC2, -1) - a.take(_CYC2, -1) * b.take(_CYC1, -1)
+
+
+def _skew(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(K, K @ K) for unit axes (..., 3): K the cross-product matrix of each axis."""
+    k = np.asarray(axis, dtype=float)
+    x, y, z = k[..., 0], k[..., 1], k[..., 2]
+    K = np.zeros((*k.shape[:-1], 3, 3))
+    K[..., 0, 1], K[..., 0, 2] = -z, y
+    K[..., 1, 0], K[..., 1, 2] = z, -x
+    K[..., 2, 0], K[..., 2, 1] = -y, x
+    return K, K @ K
+
+
+_EYE9 = np.eye(3).reshape(9)
+_EYE9.setflags(write=False)
+
+
+def _rodrigues(K: np.ndarray, K2: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """I + sin(a) K + (1 - cos(a)) K^2 for precomputed K, K^2 (see :func:`axis_rotation`).
+
+    Computed on the nine matrix entries as one flat axis (numpy's broadcasting loops are slow
+    over two trailing axes of three).
+    """
+    s = np.sin(angle)[..., None]
+    c = (1.0 - np.cos(angle))[..., None]
+    r = _EYE9 + s * K.reshape(*K.shape[:-2], 9) + c * K2.reshape(*K2.shape[:-2], 9)
+    return r.reshape(*r.shape[:-1], 3, 3)
+
+
+def _rodrigues_joints(flat: tuple[np.ndarray, np.ndarray, np.ndarray], angle: np.ndarray,
+                      out: np.ndarray | None = None) -> np.ndarray:
+    """:func:`_rodrigues` of (..., J) angles about J fixed axes, as (..., 9 J) matrix entries.
+
+    ``flat`` holds the (9 J,) entries of K, K^2 and the identity, joint after joint. Repeating each
+    angle's sine and cosine nine times keeps every numpy loop long and contiguous (the same
+    arithmetic, in the same order, as I + s K + c K^2 per matrix). ``out``: a (..., 9 J) view.
+    """
+    k1, k2, eye = flat
+    s = np.repeat(np.sin(angle), 9, axis=-1)
+    c = np.repeat(1.0 - np.cos(angle), 9, axis=-1)
+    if out is None:
+        out = s
+    np.multiply(s, k1, out=out)
+    out += eye  # s K + I = I + s K exactly (addition commutes)
+    c *= k2
+    out += c
+    return out
 
 
 def axis_rotation(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
@@ -52,17 +112,7 @@ def axis_rotation(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     Rodrigues: R = I + sin(a) K + (1 - cos(a)) K^2, K the cross-product matrix of the axis; the
     axis broadcasts against the angles, so one axis per joint serves every frame.
     """
-    ang = np.asarray(angle, dtype=float)
-    k = np.asarray(axis, dtype=float)
-    x, y, z = k[..., 0], k[..., 1], k[..., 2]
-    K = np.zeros((*k.shape[:-1], 3, 3))
-    K[..., 0, 1], K[..., 0, 2] = -z, y
-    K[..., 1, 0], K[..., 1, 2] = z, -x
-    K[..., 2, 0], K[..., 2, 1] = -y, x
-    K2 = K @ K
-    s = np.sin(ang)[..., None, None]
-    c = (1.0 - np.cos(ang))[..., None, None]
-    return np.eye(3) + s * K + c * K2
+    return _rodrigues(*_skew(axis), np.asarray(angle, dtype=float))
 
 
 def reach_limits(
@@ -99,12 +149,15 @@ def clamp_reach(
         raise ValueError("wrist goals must be finite")
     lo, hi = reach_limits(upper, fore, reach_fraction)
     d = g - s
-    dist = np.linalg.norm(d, axis=-1)
-    down = np.array([0.0, -1.0, 0.0])
-    n = np.where(dist[:, None] > 1e-12, d / np.maximum(dist, 1e-12)[:, None], down)
-    clamped_dist = np.clip(dist, lo, hi)
+    dist = _norm(d)
+    n = np.where(dist[:, None] > 1e-12, d / np.maximum(dist, 1e-12)[:, None], _DOWN)
+    clamped_dist = np.minimum(np.maximum(dist, lo), hi)  # np.clip, lo <= hi
     changed = np.abs(clamped_dist - dist) > 1e-12
     return s + n * clamped_dist[:, None], changed
+
+
+_DOWN = np.array([0.0, -1.0, 0.0])
+_DOWN.setflags(write=False)
 
 
 def swivel_basis(axis: np.ndarray, side: str) -> tuple[np.ndarray, np.ndarray]:
@@ -115,24 +168,30 @@ def swivel_basis(axis: np.ndarray, side: str) -> tuple[np.ndarray, np.ndarray]:
     """
     _check_side(side)
     n = np.atleast_2d(np.asarray(axis, dtype=float))
-    down = np.array([0.0, -1.0, 0.0])
-    pd = down - (n @ down)[:, None] * n  # lowest-point direction, vanishes when n is vertical
-    p = np.linalg.norm(pd, axis=-1)
-    w = REFERENCE_BLEND * np.clip(1.0 - p / VERTICAL_CAP, 0.0, None) ** 2
+    u = _swivel_u(n)
+    return u, (_cross(u, n) if side == "right" else _cross(n, u))
+
+
+def _swivel_u(n: np.ndarray) -> np.ndarray:
+    """The u of :func:`swivel_basis` for (N, 3) unit axes (the same for both arms)."""
+    # lowest-point direction, vanishes when n is vertical: down - (n . down) n, n . down = -n_y
+    pd = _DOWN - (n @ _DOWN)[:, None] * n
+    p = _norm(pd)
+    w = REFERENCE_BLEND * np.maximum(1.0 - p / VERTICAL_CAP, 0.0) ** 2
     # behind (-z) for a hanging arm, in front (+z) for a raised one
     ref = np.zeros_like(n)
     ref[:, 2] = np.where(n[:, 1] > 0.0, 1.0, -1.0)
-    pr = ref - np.sum(ref * n, axis=-1, keepdims=True) * n
+    pr = ref - np.add.reduce(ref * n, axis=-1)[:, None] * n
     u_raw = pd + w[:, None] * pr
     # The one direction where the blend cancels (hand ~20 deg behind the hanging line) is never
     # used by gestures; guard it anyway so the solver cannot produce NaN.
-    bad = np.linalg.norm(u_raw, axis=-1) < 1e-9
+    nu = _norm(u_raw)
+    bad = nu < 1e-9
     if bad.any():
         side_ref = np.array([1.0, 0.0, 0.0])
         u_raw[bad] = side_ref - (n[bad] @ side_ref)[:, None] * n[bad]
-    u = _unit(u_raw)
-    v = np.cross(u, n) if side == "right" else np.cross(n, u)
-    return u, v
+        nu = _norm(u_raw)
+    return u_raw / np.maximum(nu, 1e-12)[:, None]
 
 
 @dataclass(frozen=True)
@@ -171,28 +230,7 @@ def solve_arm(
     theta = np.broadcast_to(np.asarray(swivel, dtype=float), (g.shape[0],))
     if not np.isfinite(theta).all():
         raise ValueError("swivel angles must be finite")
-    d = g - s
-    L = np.linalg.norm(d, axis=-1)
-    n = d / L[:, None]
-    # Elbow circle: centre at distance a along n, radius r.
-    a_len = (L**2 + upper**2 - fore**2) / (2.0 * L)
-    r = np.sqrt(np.clip(upper**2 - a_len**2, 0.0, None))
-    u, v = swivel_basis(n, side)
-    ct, st = np.cos(theta)[:, None], np.sin(theta)[:, None]
-    radial = ct * u + st * v
-    elbow = s + a_len[:, None] * n + r[:, None] * radial
-    a = (elbow - s) / upper  # upper-arm direction
-    # Hinge axis, world: normal of the arm plane, a x (wrist - shoulder) normalised; written from
-    # the circle basis so it stays defined for a (nearly) straight arm.
-    h = _unit(np.cross(radial, n))
-    cos_int = np.clip((upper**2 + fore**2 - L**2) / (2.0 * upper * fore), -1.0, 1.0)
-    flex = np.pi - np.arccos(cos_int)
-    # Shoulder global rotation: local -x -> h, local -y -> a, local z -> h x a.
-    rs = np.empty((g.shape[0], 3, 3))
-    rs[:, :, 0] = -h
-    rs[:, :, 1] = -a
-    rs[:, :, 2] = np.cross(h, a)
-    re = axis_rotation(ELBOW_AXIS, flex)
+    elbow, flex, rs, re = _solve(s, g, theta, ((side, g.shape[0]),), upper, fore)
     if parent_global is None:
         shoulder_local = rs
     else:
@@ -208,6 +246,56 @@ def solve_arm(
         elbow_local=re,
         forearm_global=rs @ re,
     )
+
+
+_ELBOW_K = _skew(ELBOW_AXIS)
+
+
+def _solve(
+    s: np.ndarray,
+    g: np.ndarray,
+    theta: np.ndarray,
+    blocks: tuple[tuple[str, int], ...],
+    upper: float,
+    fore: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The solver on checked, reachable goals: (elbow, flexion, shoulder global, elbow local).
+
+    Rows are independent, so several solves share one pass (the motion layer solves every frame
+    and key of both arms at once): ``s`` is (3,) or one shoulder per row (M, 3), ``g`` (M, 3),
+    ``theta`` (M,); ``blocks`` gives the arm of consecutive rows as (side, row count) pairs.
+    """
+    d = g - s
+    L = _norm(d)
+    n = d / L[:, None]
+    # Elbow circle: centre at distance a along n, radius r.
+    a_len = (L**2 + upper**2 - fore**2) / (2.0 * L)
+    r = np.sqrt(np.maximum(upper**2 - a_len**2, 0.0))
+    u = _swivel_u(n)
+    if len(blocks) == 1:
+        v = _cross(u, n) if blocks[0][0] == "right" else _cross(n, u)
+    else:
+        v = np.empty_like(u)
+        i = 0
+        for side, rows in blocks:
+            j = i + rows
+            v[i:j] = _cross(u[i:j], n[i:j]) if side == "right" else _cross(n[i:j], u[i:j])
+            i = j
+    ct, st = np.cos(theta)[:, None], np.sin(theta)[:, None]
+    radial = ct * u + st * v
+    elbow = s + a_len[:, None] * n + r[:, None] * radial
+    a = (elbow - s) / upper  # upper-arm direction
+    # Hinge axis, world: normal of the arm plane, a x (wrist - shoulder) normalised; written from
+    # the circle basis so it stays defined for a (nearly) straight arm.
+    h = _unit(_cross(radial, n))
+    cos_int = np.minimum(np.maximum((upper**2 + fore**2 - L**2) / (2.0 * upper * fore), -1.0), 1.0)
+    flex = np.pi - np.arccos(cos_int)
+    # Shoulder global rotation: local -x -> h, local -y -> a, local z -> h x a.
+    rs = np.empty((g.shape[0], 3, 3))
+    rs[:, :, 0] = -h
+    rs[:, :, 1] = -a
+    rs[:, :, 2] = _cross(h, a)
+    return elbow, flex, rs, _rodrigues(*_ELBOW_K, flex)
 
 
 def swivel_from_pose(

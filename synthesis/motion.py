@@ -1,6 +1,7 @@
 """From a GesturePlan (timed key poses per arm) to an Animation (joint rotations per frame).
 
-Per arm, vectorised over all frames at once:
+Per arm, vectorised over all frames at once (and both arms stacked into the same numpy calls,
+which is row for row the same arithmetic, so the fixed cost of a short clip stays small):
 1. wrist goal (xyz, unreachable keys pulled back inside reach first) and swivel: non-uniform
    Kochanek-Bartels splines with each key's tension, continuity and bias (synthesis.tcb, clamped
    ends: the arm leaves and reaches its held end poses at zero velocity);
@@ -16,7 +17,11 @@ move, so two clips differ only in what their plans differ in (no idle motion).
 
 from __future__ import annotations
 
+import itertools
 import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -72,6 +77,41 @@ def _check_track(track: tuple[ArmKey, ...], arm: str) -> None:
                 raise ValueError(f"{where}: {name} must be in [-1, 1], got {v!r}")
 
 
+# Columns of a track's numeric key table (see _key_table).
+_T, _W, _SW, _TCB, _BLEND = 0, slice(1, 4), 4, slice(5, 8), 8
+
+
+def _key_table(track: tuple[ArmKey, ...], arm: str) -> np.ndarray:
+    """(K, 9) checked numbers of a track: time, wrist xyz, swivel, tension, continuity, bias, blend.
+
+    The common case (planner output: tuples of floats) is converted and checked in one numpy
+    pass; anything else, or any failed check, goes through :func:`_check_track`, which raises
+    the error naming the arm, key and field (and, where the fast check was merely too strict,
+    lets the track through).
+    """
+    try:
+        table = np.array([(k.time, *k.wrist, k.swivel, k.tension, k.continuity, k.bias,
+                           k.hand_blend) for k in track], dtype=float)
+        ok = (
+            table.shape == (len(track), 9)
+            and all(type(k.wrist) is tuple and k.palm in PALM_ORIENTATIONS
+                    and k.hand_shape in HAND_SHAPES for k in track)
+            and bool(np.isfinite(table).all())
+            and bool((table[1:, _T] > table[:-1, _T]).all())
+            and bool((np.abs(table[:, 5:]) <= 1.0).all())
+        )
+    except (TypeError, ValueError):
+        ok = False
+    if ok:
+        return table
+    _check_track(track, arm)
+    cols = [np.array([k.time for k in track], dtype=float).reshape(-1, 1),
+            np.array([k.wrist for k in track], dtype=float).reshape(-1, 3)]
+    cols += [np.array([getattr(k, f) for k in track], dtype=float).reshape(-1, 1)
+             for f in ("swivel", "tension", "continuity", "bias", "hand_blend")]
+    return np.hstack(cols)
+
+
 def _at_rest(track: tuple[ArmKey, ...]) -> np.ndarray:
     """Mask of keys where the arm is at rest: a ``rest`` key and a key leaving that same pose.
 
@@ -87,46 +127,105 @@ def _at_rest(track: tuple[ArmKey, ...]) -> np.ndarray:
     return mask
 
 
+@dataclass(frozen=True)
+class _Layout:
+    """Where the motion layer writes in a skeleton's joint array, looked up once per skeleton."""
+
+    shoulder: dict[str, np.ndarray]  # side -> (3,) rest position of the shoulder joint
+    arm: dict[str, tuple[int, int, int]]  # side -> shoulder, elbow, wrist joint indices
+    fingers: slice | list[int]  # the 15 right then the 15 left finger joints
+    rest: slice | list[int]  # the joints that never move (torso, neck, head)
+
+
+_LAYOUTS: dict[int, tuple[Skeleton, _Layout]] = {}
+
+
+def _as_slice(idx: list[int]) -> slice | list[int]:
+    """A run of consecutive joint indices as a slice (a view, not a fancy-indexed copy)."""
+    if idx and idx == list(range(idx[0], idx[0] + len(idx))):
+        return slice(idx[0], idx[-1] + 1)
+    return idx
+
+
+def _layout(skel: Skeleton) -> _Layout:
+    hit = _LAYOUTS.get(id(skel))
+    if hit is None or hit[0] is not skel:
+        if len(_LAYOUTS) > 32:  # only a few skeletons exist; never grow without bound
+            _LAYOUTS.clear()
+        rest_pos = skel.rest_positions()
+        shoulder, arm = {}, {}
+        for side, s in _PREFIX.items():
+            i = skel.index[f"{s}_shoulder"]
+            shoulder[side] = rest_pos[i].copy()
+            shoulder[side].setflags(write=False)
+            arm[side] = (i, skel.index[f"{s}_elbow"], skel.index[f"{s}_wrist"])
+        fingers = [skel.index[n] for side in _PREFIX for n in skel.finger_joint_names(side)]
+        moving = set(fingers).union(*arm.values())
+        rest = [i for i in range(len(skel)) if i not in moving]
+        hit = _LAYOUTS[id(skel)] = (skel, _Layout(shoulder, arm, _as_slice(fingers), _as_slice(rest)))
+    return hit[1]
+
+
 def _arm_frames(
-    track: tuple[ArmKey, ...],
-    side: str,
-    t: np.ndarray,
-    skel: Skeleton,
+    tracks: list[tuple[str, tuple[ArmKey, ...], np.ndarray]], t: np.ndarray, layout: _Layout,
     reach_fraction: float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
-    """(shoulder, elbow, wrist) local rotations (N, 3, 3) each and finger angles (N, 15)."""
-    if not track:
-        return None
-    shoulder = skel.rest_positions()[skel.index[f"{_PREFIX[side]}_shoulder"]]
-    kt = np.array([k.time for k in track], dtype=float)
-    wrist = np.array([k.wrist for k in track], dtype=float)
-    swivel = np.array([k.swivel for k in track], dtype=float)
-    params = np.array([(k.tension, k.continuity, k.bias) for k in track], dtype=float)
-    params[_at_rest(track)] = (1.0, 0.0, 0.0)
+) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+    """side -> (shoulder, elbow, wrist) local rotations (N, 3, 3) each and finger angles (N, 15).
 
-    # Unreachable key targets are pulled back first (REFERENCE.md "Gesture space"), so the spline
-    # runs through reachable keys; IK clamps again per frame where the spline itself overshoots.
-    wrist, _ = ik.clamp_reach(shoulder, wrist, UPPER_ARM_LENGTH, FOREARM_LENGTH, reach_fraction)
-    goals = tcb.evaluate(kt, wrist, params, t)
-    theta = tcb.evaluate(kt, swivel, params, t)
-    pose = ik.solve_arm(
-        shoulder, goals, theta, side, UPPER_ARM_LENGTH, FOREARM_LENGTH, reach_fraction
-    )
+    ``tracks``: (side, keys, key table) of every arm that has keys. The arms are stacked and go
+    through every stage together: each stage works row by row (per key, or per frame and arm),
+    so this is the same arithmetic as one pass per arm, with half the numpy calls.
+    """
+    n = t.size
+    sides = [side for side, _, _ in tracks]
+    counts = [len(track) for _, track, _ in tracks]
+    starts = tuple(itertools.accumulate(counts[:-1], initial=0))
+    table = np.concatenate([tab for _, _, tab in tracks]) if len(tracks) > 1 else tracks[0][2]
+    kt = table[:, _T].copy()
+    params = table[:, _TCB].copy()
+    params[np.concatenate([_at_rest(track) for _, track, _ in tracks])] = (1.0, 0.0, 0.0)
+    arm_shoulders = np.stack([layout.shoulder[s] for s in sides])
+    key_shoulders = np.repeat(arm_shoulders, counts, axis=0)
 
-    # Palm: wrist angles at the keys, from the arm pose at each key (the splines hit the keys).
-    # Both stay within their limits (less than pi), so interpolating them directly takes the
-    # anatomically possible way round.
-    key_pose = ik.solve_arm(
-        shoulder, wrist, swivel, side, UPPER_ARM_LENGTH, FOREARM_LENGTH, reach_fraction
-    )
-    dirs = np.array([palm.palm_direction(k.palm, side) for k in track])
-    twist, bend = palm.wrist_angles(key_pose.forearm_global, dirs, side)
-    angles = tcb.monotone(kt, np.column_stack([twist, bend]), t)
-    wrist_local = palm.wrist_rotation(angles[:, 0], angles[:, 1])
+    # 1. Wrist goal and swivel per frame: non-uniform KB splines through the keys. Unreachable key
+    # targets are pulled back first (REFERENCE.md "Gesture space"), so the splines run through
+    # reachable keys; IK clamps again per frame where a spline itself overshoots. Wrist xyz and
+    # swivel share key times and TCB values: one spline of four columns.
+    wrist, _ = ik.clamp_reach(key_shoulders, table[:, _W], UPPER_ARM_LENGTH, FOREARM_LENGTH,
+                              reach_fraction)
+    swivel = table[:, _SW]
+    values = np.column_stack([wrist, swivel])
+    m_in, m_out = tcb._kb_core(kt, values, params, starts=starts)
+    basis = tcb._basis(kt, t, starts)
+    path = tcb._hermite_core(values, m_out, m_in, basis)  # (A N, 4), arm after arm
 
-    poses = np.array([hands.hand_pose(k.hand_shape, k.hand_blend) for k in track])
-    fingers = tcb.monotone(kt, poses, t)
-    return pose.shoulder_local, pose.elbow_local, wrist_local, fingers
+    # 2. IK of every frame (for the joint rotations) and every key (for the palm) in one pass.
+    s_rows = np.concatenate([np.repeat(arm_shoulders, n, axis=0), key_shoulders])
+    g, _ = ik.clamp_reach(s_rows, np.concatenate([path[:, :3], wrist]), UPPER_ARM_LENGTH,
+                          FOREARM_LENGTH, reach_fraction)
+    blocks = tuple((s, n) for s in sides) + tuple(zip(sides, counts, strict=True))
+    _, _, rs, re = ik._solve(s_rows, g, np.concatenate([path[:, 3], swivel]), blocks,
+                             UPPER_ARM_LENGTH, FOREARM_LENGTH)
+
+    # 3. Palm: wrist angles at the keys (from the arm pose there; the splines hit the keys),
+    # m = +-1 mirroring the left arm.
+    kr = slice(len(sides) * n, None)
+    dirs = np.concatenate([palm._directions([k.palm for k in track], s) for s, track, _ in tracks])
+    signs = np.concatenate([np.full(c, 1.0 if s == "right" else -1.0)
+                            for s, c in zip(sides, counts, strict=True)])
+    twist, bend = palm._wrist_angles(rs[kr] @ re[kr], dirs, signs)
+
+    # 4. Wrist angles and finger poses between keys: monotone cubics (17 columns) on the same
+    # basis. Both angles stay within their limits (less than pi), so interpolating them directly
+    # takes the anatomically possible way round.
+    poses = hands._hand_poses([k.hand_shape for _, track, _ in tracks for k in track],
+                              table[:, _BLEND])
+    values = np.column_stack([twist, bend, poses])
+    m = tcb._monotone_core(kt, values, starts)
+    curves = tcb._hermite_core(values, m, m, basis)  # (A N, 17)
+    wrist_local = palm.wrist_rotation(curves[:, 0], curves[:, 1])
+    return {s: (rs[c * n:(c + 1) * n], re[c * n:(c + 1) * n], wrist_local[c * n:(c + 1) * n],
+                curves[c * n:(c + 1) * n, 2:]) for c, s in enumerate(sides)}
 
 
 def animate(plan: GesturePlan, fps: float = 25.0, reach_fraction: float = 0.99) -> Animation:
@@ -135,32 +234,51 @@ def animate(plan: GesturePlan, fps: float = 25.0, reach_fraction: float = 0.99) 
     Raises ValueError naming the arm, key and field for invalid keys (unknown palm or hand shape,
     non-increasing times, non-finite values, TCB or blend outside [-1, 1]).
     """
+    return _animate(plan, fps, reach_fraction, tuple(plan.gestures), dict(plan.meta))
+
+
+def _animate(plan: GesturePlan, fps: float, reach_fraction: float, gestures: Any,
+             meta: Mapping[str, Any]) -> Animation:
+    """:func:`animate` with the Animation's gestures and meta given (one construction only)."""
     if not 0.0 < reach_fraction <= 1.0:
         raise ValueError(f"reach_fraction must be in (0, 1], got {reach_fraction!r}")
     t = frame_times(plan.duration, fps)
     skel = default_skeleton()
+    layout = _layout(skel)
     n = t.size
-    rot = np.empty((n, len(skel), 3, 3))
-    rot[:] = np.eye(3)
+    tracks, tables = {}, {}
     for side in ("right", "left"):
-        track = plan.track(side)
-        _check_track(track, side)
-        s = _PREFIX[side]
-        finger_idx = [skel.index[name] for name in skel.finger_joint_names(side)]
-        frames = _arm_frames(track, side, t, skel, reach_fraction)
-        if frames is None:
-            fingers = np.broadcast_to(hands.SHAPES["relaxed"], (n, 15))
-        else:
-            sh, el, wr, fingers = frames
-            rot[:, skel.index[f"{s}_shoulder"]] = sh
-            rot[:, skel.index[f"{s}_elbow"]] = el
-            rot[:, skel.index[f"{s}_wrist"]] = wr
-        rot[:, finger_idx] = hands.finger_rotations(fingers, side, skel)
+        tracks[side] = plan.track(side)
+        tables[side] = _key_table(tracks[side], side)
+    moving = [(side, tr, tables[side]) for side, tr in tracks.items() if tr]
+    frames = _arm_frames(moving, t, layout, reach_fraction) if moving else {}
+    rot = np.empty((n, len(skel), 3, 3))
+    fingers = []
+    for side in ("right", "left"):
+        i_s, i_e, i_w = layout.arm[side]
+        if side in frames:
+            sh, el, wr, f = frames[side]
+            rot[:, i_s] = sh
+            rot[:, i_e] = el
+            rot[:, i_w] = wr
+            fingers.append(f)
+        else:  # an arm without keys stays at rest with a relaxed hand
+            rot[:, [i_s, i_e, i_w]] = np.eye(3)
+            fingers.append(np.broadcast_to(hands.SHAPES["relaxed"], (n, 15)))
+    # Both hands' 30 finger joints in one Rodrigues pass, written straight into the frames.
+    axes = hands._finger_axes(skel, ("right", "left"))
+    angles = np.concatenate(fingers, axis=1)
+    if isinstance(layout.fingers, slice):  # a (N, 270) view of the frames: each row contiguous
+        f = layout.fingers
+        ik._rodrigues_joints(axes, angles, out=rot.reshape(n, -1)[:, 9 * f.start:9 * f.stop])
+    else:
+        rot[:, layout.fingers] = ik._rodrigues_joints(axes, angles).reshape(n, -1, 3, 3)
+    rot[:, layout.rest] = np.eye(3)  # torso, neck and head
     return Animation(
         rotations=rot,
         root_positions=np.zeros((n, 3)),
         fps=fps,
         skeleton=skel,
-        gestures=tuple(plan.gestures),
-        meta=dict(plan.meta),
+        gestures=gestures,
+        meta=meta,
     )

@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from .ik import axis_rotation
+from .ik import _rodrigues, _skew
 from .vocab import PALM_ORIENTATIONS
 
 # Forearm pronation / supination range from the neutral hand (about 85-90 deg in people; a little
@@ -40,6 +40,11 @@ def _mirror(side: str) -> float:
     if side not in ("right", "left"):
         raise ValueError(f"side must be 'right' or 'left', got {side!r}")
     return 1.0 if side == "right" else -1.0
+
+
+def _directions(names: list[str], side: str) -> np.ndarray:
+    """(K, 3) :func:`palm_direction` of each name (checked names), from a table built once."""
+    return _DIRECTIONS[side][[PALM_ORIENTATIONS.index(n) for n in names]]
 
 
 def palm_direction(name: str, side: str) -> np.ndarray:
@@ -71,8 +76,19 @@ def wrist_angles(
     and for it the best bend is atan2(B, A) clipped to the bend limit (the optimum is exact).
     Computed for the right arm on the mirrored direction, then mirrored (t, b) -> (m t, m b).
     """
-    m = _mirror(side)
-    p = np.einsum("kji,kj->ki", np.asarray(forearm_global, dtype=float), directions)  # local
+    return _wrist_angles(np.asarray(forearm_global, dtype=float), directions, _mirror(side),
+                         twist_limit, bend_limit)
+
+
+def _wrist_angles(
+    forearm_global: np.ndarray,
+    directions: np.ndarray,
+    m: float | np.ndarray,
+    twist_limit: float = TWIST_LIMIT,
+    bend_limit: float = BEND_LIMIT,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`wrist_angles` with the side as its sign ``m``: +-1, or (K,) for keys of both arms."""
+    p = np.einsum("kji,kj->ki", forearm_global, directions)  # local
     # Solve in right-arm coordinates (x mirrored for the left) and mirror the angles back, so the
     # two hands are exact mirror images even in tie cases; "+ 0.0" turns -0.0 into +0.0 so that
     # atan2 breaks ties (a direction along the forearm, or straight opposite the palm) the same way.
@@ -81,17 +97,27 @@ def wrist_angles(
     # nearest end of [-limit, limit] on the circle: the sign of t0 decides
     twist = np.where(np.abs(t0) <= twist_limit, t0, np.where(t0 < 0, -1.0, 1.0) * twist_limit)
     a = np.cos(twist) * px + np.sin(twist) * pz
-    bend = np.clip(np.arctan2(py, a), -bend_limit, bend_limit)
+    bend = np.minimum(np.maximum(np.arctan2(py, a), -bend_limit), bend_limit)  # np.clip
     return m * twist, m * bend
+
+
+_Y_AXIS = _skew(np.array([0.0, 1.0, 0.0]))
+_Z_AXIS = _skew(np.array([0.0, 0.0, 1.0]))
 
 
 def wrist_rotation(twist: np.ndarray, bend: np.ndarray) -> np.ndarray:
     """(N, 3, 3) wrist local rotations Ry(twist) @ Rz(bend)."""
-    ry = axis_rotation(np.array([0.0, 1.0, 0.0]), twist)
-    rz = axis_rotation(np.array([0.0, 0.0, 1.0]), bend)
+    ry = _rodrigues(*_Y_AXIS, np.asarray(twist, dtype=float))
+    rz = _rodrigues(*_Z_AXIS, np.asarray(bend, dtype=float))
     return ry @ rz
 
 
 def palm_normal(hand_global: np.ndarray, side: str) -> np.ndarray:
     """(N, 3) world palm normal of a hand (wrist joint) frame; used by tests and features."""
     return _mirror(side) * np.asarray(hand_global)[..., :, 0]
+
+
+_DIRECTIONS = {s: np.array([palm_direction(n, s) for n in PALM_ORIENTATIONS])
+               for s in ("right", "left")}
+for _d in _DIRECTIONS.values():
+    _d.setflags(write=False)

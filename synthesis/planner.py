@@ -194,6 +194,12 @@ class Planner:
         self.source = source
         self.rest = {"right": profile.body.rest_wrist_right, "left": profile.body.rest_wrist_left}
         self.dropped: list[str] = []
+        # Pure per-plan lookups, kept for the planner's lifetime (one plan): the resolved key
+        # poses of a gesture (an instance is prepared once per arm option, and a single gesture
+        # twice), and the TCB triple and default swivel of an expressivity. Keyed by identity;
+        # the value holds the key objects so an id cannot be reused while cached.
+        self._keys_memo: dict[tuple[int, str, str, int], tuple[Gesture, Expressivity, list[GKey]]] = {}
+        self._e_memo: dict[int, tuple[Expressivity, tuple[float, float, float], float]] = {}
 
     # --- timing helpers
     def seg(self, a: Vec3, b: Vec3, e: Expressivity, speed: str, stroke: bool = False) -> float:
@@ -223,8 +229,7 @@ class Planner:
     # --- per-instance geometry and core timing
     def prepare(self, inst: Instance, arms: tuple[str, ...], roles: dict[str, str]) -> None:
         inst.arms, inst.roles = arms, roles
-        inst.keys = {a: gesture_keys(inst.gesture, roles[a], a, inst.e, self.agent, self.p)
-                     for a in arms}
+        inst.keys = {a: self._gesture_keys(inst.gesture, roles[a], a, inst.e) for a in arms}
         stroke_d = max(sum(self.stroke_durations(inst, a)) for a in arms)
         inst.t_ss = inst.anchor - stroke_d
         inst.t_ready = inst.t_ss - self.pre_hold(inst.e)
@@ -232,6 +237,23 @@ class Planner:
             inst.stroke_ends = select_repetitions(
                 inst.anchor, inst.accents, inst.horizon_end, self.p.repetition.min_repeat_interval)
         inst.t_relax = inst.stroke_ends[-1] + self.post_hold(inst.e)
+
+    def _gesture_keys(self, g: Gesture, role: str, arm: str, e: Expressivity) -> list[GKey]:
+        """:func:`gesture_keys` for this planner's agent and profile, computed once per plan."""
+        key = (id(g), role, arm, id(e))
+        hit = self._keys_memo.get(key)
+        if hit is None or hit[0] is not g or hit[1] is not e:
+            hit = self._keys_memo[key] = (g, e, gesture_keys(g, role, arm, e, self.agent, self.p))
+        return list(hit[2])
+
+    def _e_params(self, e: Expressivity) -> tuple[tuple[float, float, float], float]:
+        """(tension, continuity, bias) and the default elbow swivel at ``e``, once per plan."""
+        hit = self._e_memo.get(id(e))
+        if hit is None or hit[0] is not e:
+            sp = self.p.spatial
+            sw = swivel(sp.swivel_default, e.spc, sp.swivel_spc_factor, sp.swivel_min, sp.swivel_max)
+            hit = self._e_memo[id(e)] = (e, self.tcb(e), sw)
+        return hit[1], hit[2]
 
     def stroke_keys(self, inst: Instance, arm: str) -> list[GKey]:
         g = inst.gesture
@@ -410,15 +432,14 @@ class Planner:
     def _key(self, t: float, wrist: Vec3, gk: GKey | None, phase: str, e: Expressivity,
              gi: int | None, arm: str, sw: float | None = None, palm: str | None = None,
              hand: str | None = None, blend: float | None = None) -> ArmKey:
-        tt, cc, bb = self.tcb(e)
+        (tt, cc, bb), sw_default = self._e_params(e)
         if sw is None:
-            sw = swivel(self.p.spatial.swivel_default, e.spc, self.p.spatial.swivel_spc_factor,
-                        self.p.spatial.swivel_min, self.p.spatial.swivel_max)
+            sw = sw_default
         if gk is not None:
             palm = palm or gk.palm
             hand = hand or gk.hand
             blend = hand_blend(e.pwr, self.p, gk.hand_fixed) if blend is None else blend
-        return ArmKey(time=t, wrist=tuple(float(c) for c in wrist), swivel=sw,  # type: ignore[arg-type]
+        return ArmKey(time=t, wrist=tuple(map(float, wrist)), swivel=sw,  # type: ignore[arg-type]
                       palm=palm or self.p.body.rest_palm, hand_shape=hand or self.p.body.rest_hand,
                       hand_blend=0.0 if blend is None else blend, tension=tt, continuity=cc,
                       bias=bb, phase=phase, gesture_index=gi)

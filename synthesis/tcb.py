@@ -80,24 +80,40 @@ def kb_tangents(
     if end not in _END_CONDITIONS:
         raise ValueError(f"end condition must be one of {', '.join(_END_CONDITIONS)}, got {end!r}")
     t, p, _ = _check_keys(times, values)
+    return _kb_core(t, p, _check_tcb(tcb, t.size), end)
+
+
+def _ends(starts: tuple[int, ...], k: int) -> list[int]:
+    """Rows of the first and the last key of every stacked track."""
+    return [*starts, *(s - 1 for s in starts[1:]), k - 1]
+
+
+def _kb_core(t: np.ndarray, p: np.ndarray, q: np.ndarray, end: str = "clamped",
+             starts: tuple[int, ...] = (0,)) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`kb_tangents` on keys already checked: (K,) times, (K, D) values, (K, 3) TCB.
+
+    ``starts``: first rows of several tracks stacked one after the other (both arms of a plan),
+    each with its own clamped ends; row for row the same arithmetic as one call per track.
+    """
     k = t.size
-    q = _check_tcb(tcb, k)
     m_in = np.zeros_like(p)
     m_out = np.zeros_like(p)
     if k < 2:
         return m_in, m_out
-    dt = np.diff(t)[:, None]  # (K-1, 1)
-    vel = np.diff(p, axis=0) / dt  # chord velocities (K-1, D)
+    dt = (t[1:] - t[:-1])[:, None]  # (K-1, 1)
+    if len(starts) > 1:  # chords from one track into the next: any finite value, unused
+        dt[[s - 1 for s in starts[1:]]] = 1.0
+    vel = (p[1:] - p[:-1]) / dt  # chord velocities (K-1, D)
     if k > 2:
-        T, C, B = (q[1:-1, i : i + 1] for i in range(3))
-        a = (1 - T) * (1 + C) * (1 + B)
-        b = (1 - T) * (1 - C) * (1 - B)
-        c = (1 - T) * (1 - C) * (1 + B)
-        d = (1 - T) * (1 + C) * (1 - B)
+        one_t = 1 - q[1:-1, 0:1]
+        tc_p, tc_m = one_t * (1 + q[1:-1, 1:2]), one_t * (1 - q[1:-1, 1:2])
+        b_p, b_m = 1 + q[1:-1, 2:3], 1 - q[1:-1, 2:3]
+        a, b, c, d = tc_p * b_p, tc_m * b_m, tc_m * b_p, tc_p * b_m
         dm, dp = dt[:-1], dt[1:]
         vm, vp = vel[:-1], vel[1:]
-        m_in[1:-1] = (c * dp * vm + d * dm * vp) / (dm + dp)
-        m_out[1:-1] = (a * dp * vm + b * dm * vp) / (dm + dp)
+        ds = dm + dp
+        m_in[1:-1] = (c * dp * vm + d * dm * vp) / ds
+        m_out[1:-1] = (a * dp * vm + b * dm * vp) / ds
     if end == "natural":
         if k == 2:
             m_out[0] = m_in[1] = vel[0]
@@ -107,6 +123,10 @@ def kb_tangents(
             m_in[-1] = 1.5 * vel[-1] - 0.5 * m_out[-2]
     # Tangents not used by any segment mirror their partner so both arrays are meaningful.
     m_in[0], m_out[-1] = m_out[0], m_in[-1]
+    if len(starts) > 1:  # clamped ends of every stacked track
+        e = _ends(starts, k)
+        m_in[e] = 0.0
+        m_out[e] = 0.0
     return m_in, m_out
 
 
@@ -127,20 +147,67 @@ def hermite(
     m_out = np.asarray(m_out, dtype=float).reshape(p.shape)
     m_in = np.asarray(m_in, dtype=float).reshape(p.shape)
     tq = np.asarray(t_query, dtype=float).ravel()
-    if t.size == 1:
-        out = np.broadcast_to(p[0], (tq.size, p.shape[1])).copy()
-        return out[:, 0] if scalar else out
-    tq = np.clip(tq, t[0], t[-1])
-    seg = np.clip(np.searchsorted(t, tq, side="right") - 1, 0, t.size - 2)
-    h = (t[seg + 1] - t[seg])[:, None]
-    s = ((tq - t[seg]) / h[:, 0])[:, None]
-    s2, s3 = s * s, s * s * s
+    out = _hermite_core(p, m_out, m_in, _basis(t, tq))
+    return out[:, 0] if scalar else out
+
+
+# (segment of each query or None for a single key, the next key of each query, then the four
+# Hermite weights, each (Q, 1), the tangent ones already multiplied by the segment length):
+# computed once per query grid and shared by every curve through the same key times (wrist,
+# swivel, palm and fingers of both arms).
+_Basis = tuple[np.ndarray | None, np.ndarray | None, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+
+def _basis(t: np.ndarray, tq: np.ndarray, starts: tuple[int, ...] = (0,)) -> _Basis:
+    """Hermite weights of (Q,) queries ``tq`` on checked (K,) key times ``t``.
+
+    With several stacked tracks (``starts``: first row of each) the result has Q rows per track,
+    track after track, with segments indexing the stacked keys; a one-key track is held.
+    """
+    if len(starts) == 1:
+        if t.size == 1:
+            ones = np.ones((tq.size, 1))
+            return None, None, ones, ones, ones, ones
+        tq = np.minimum(np.maximum(tq, t[0]), t[-1])
+        seg = np.minimum(np.maximum(np.searchsorted(t, tq, side="right") - 1, 0), t.size - 2)
+        nxt = seg + 1
+    else:
+        bounds = (*starts, t.size)
+        qs, segs, nxts = [], [], []
+        for a, b in zip(bounds[:-1], bounds[1:], strict=False):
+            ta = t[a:b]
+            q = np.minimum(np.maximum(tq, ta[0]), ta[-1])
+            if b - a == 1:  # held: segment length 1 at s = 0 gives the weights (1, 0, 0, 0)
+                seg = np.full(tq.size, a)
+                nx = seg
+            else:
+                seg = np.minimum(np.maximum(np.searchsorted(ta, q, side="right") - 1, 0),
+                                 b - a - 2) + a
+                nx = seg + 1
+            qs.append(q)
+            segs.append(seg)
+            nxts.append(nx)
+        tq, seg, nxt = np.concatenate(qs), np.concatenate(segs), np.concatenate(nxts)
+    t_lo = t[seg]
+    h = (t[nxt] - t_lo)[:, None]
+    if len(starts) > 1:
+        h[seg == nxt] = 1.0
+    s = ((tq - t_lo) / h[:, 0])[:, None]
+    s2 = s * s
+    s3 = s2 * s
     h00 = 2 * s3 - 3 * s2 + 1
     h10 = s3 - 2 * s2 + s
     h01 = -2 * s3 + 3 * s2
     h11 = s3 - s2
-    out = h00 * p[seg] + h10 * h * m_out[seg] + h01 * p[seg + 1] + h11 * h * m_in[seg + 1]
-    return out[:, 0] if scalar else out
+    return seg, nxt, h00, h10 * h, h01, h11 * h
+
+
+def _hermite_core(p: np.ndarray, m_out: np.ndarray, m_in: np.ndarray, basis: _Basis) -> np.ndarray:
+    """(Q, D) Hermite curve of checked (K, D) keys and tangents with precomputed ``basis``."""
+    seg, nxt, h00, h10h, h01, h11h = basis
+    if seg is None or nxt is None:  # one key: held
+        return np.broadcast_to(p[0], (h00.shape[0], p.shape[1])).copy()
+    return h00 * p[seg] + h10h * m_out[seg] + h01 * p[nxt] + h11h * m_in[nxt]
 
 
 def evaluate(
@@ -167,11 +234,21 @@ def monotone_tangents(times: np.ndarray, values: np.ndarray) -> np.ndarray:
     or a flat chord; end keys: zero (held). The curve never leaves the range of its two keys.
     """
     t, p, _ = _check_keys(times, values)
+    return _monotone_core(t, p)
+
+
+def _monotone_core(t: np.ndarray, p: np.ndarray, starts: tuple[int, ...] = (0,)) -> np.ndarray:
+    """:func:`monotone_tangents` on keys already checked: (K,) times, (K, D) values.
+
+    ``starts`` as in :func:`_kb_core`: stacked tracks, each with held ends.
+    """
     m = np.zeros_like(p)
     if t.size < 3:
         return m
-    h = np.diff(t)[:, None]
-    delta = np.diff(p, axis=0) / h
+    h = (t[1:] - t[:-1])[:, None]
+    if len(starts) > 1:  # chords from one track into the next: any finite value, unused
+        h[[s - 1 for s in starts[1:]]] = 1.0
+    delta = (p[1:] - p[:-1]) / h
     dm, dp = delta[:-1], delta[1:]
     hm, hp = h[:-1], h[1:]
     w1 = 2 * hp + hm
@@ -180,6 +257,8 @@ def monotone_tangents(times: np.ndarray, values: np.ndarray) -> np.ndarray:
     with np.errstate(divide="ignore", invalid="ignore"):
         hm_ = (w1 + w2) / (w1 / dm + w2 / dp)
     m[1:-1] = np.where(same, hm_, 0.0)
+    if len(starts) > 1:
+        m[_ends(starts, t.size)] = 0.0
     return m
 
 
