@@ -39,11 +39,17 @@ def _call(fn: Callable[..., T], *args: Any, **kwargs: Any) -> T:
         return fn(*args, **kwargs)
 
 
-def parse_settings(items: tuple[str, ...]) -> dict[str, float]:
-    """``--set code=value`` pairs -> a validated dict (codes and ranges checked)."""
+def parse_settings(items: tuple[str, ...], preset: str | None = None) -> dict[str, float]:
+    """``--preset`` values overlaid by ``--set code=value`` pairs, validated (codes and ranges)."""
     from .expressivity import check_value
+    from .presets import preset as find_preset
 
     out: dict[str, float] = {}
+    if preset:
+        try:
+            out.update(find_preset(preset).values)
+        except ValueError as exc:
+            raise click.BadParameter(str(exc), param_hint="--preset") from None
     for item in items:
         if "=" not in item:
             raise click.BadParameter(f"{item!r}: expected code=value, e.g. spc=0.5",
@@ -74,6 +80,8 @@ def _synthesise(target: str, agent: str | None, settings: dict[str, float], prof
 
 _COMMON = [
     click.option("--agent", type=click.Path(dir_okay=False), help="Agent profile TOML."),
+    click.option("--preset", default=None, metavar="NAME",
+                 help="Qualitative preset (abrupt, calm, expansive, hesitant); --set overrides it."),
     click.option("--set", "settings", multiple=True, metavar="CODE=VALUE",
                  help="Expressivity value, repeatable (e.g. --set spc=0.5 --set tmp=-1)."),
     click.option("--profile", default=None,
@@ -126,13 +134,13 @@ def lexicon(check: str | None, as_json: bool) -> None:
 @click.option("--format", "fmt", type=click.Choice(["bvh", "gltf", "bap", "json"]), default=None,
               help="Output format [default: from the -o suffix].")
 @_common
-def synth(target: str, output: str, fmt: str | None, agent: str | None,
+def synth(target: str, output: str, fmt: str | None, agent: str | None, preset: str | None,
           settings: tuple[str, ...], profile: str | None, fps: float,
           lexicon_path: str | None, drop_conflicts: bool) -> None:
     """Synthesise TARGET (a lexeme name or an utterance .xml) to BVH, glTF, BAP or JSON."""
     from .export import FORMATS, write_animation
 
-    values = parse_settings(settings)
+    values = parse_settings(settings, preset)
     if fmt is None:
         by_suffix = {v: k for k, v in FORMATS.items()} | {".gltf": "gltf"}
         fmt = by_suffix.get(Path(output).suffix.lower())
@@ -152,13 +160,14 @@ def synth(target: str, output: str, fmt: str | None, agent: str | None,
 @click.argument("target")
 @click.option("--json", "as_json", is_flag=True, help="Print the features as JSON.")
 @_common
-def features(target: str, as_json: bool, agent: str | None, settings: tuple[str, ...],
+def features(target: str, as_json: bool, agent: str | None, preset: str | None,
+             settings: tuple[str, ...],
              profile: str | None, fps: float, lexicon_path: str | None,
              drop_conflicts: bool) -> None:
     """Objective motion features of TARGET: an animation .json/.bvh, a lexeme or an utterance."""
     from .features import compute_features
 
-    values = parse_settings(settings)
+    values = parse_settings(settings, preset)
     suffix = Path(target).suffix.lower()
     if suffix in (".json", ".bvh"):
         from .export import read_animation

@@ -1,0 +1,42 @@
+"""Presets: the paper's "abrupt" values exactly, validated table, CLI precedence."""
+
+import json
+
+import pytest
+from click.testing import CliRunner
+
+from synthesis.cli import features, synth
+from synthesis.presets import load_presets, preset
+
+
+def test_abrupt_is_the_papers_preset():
+    p = preset("abrupt")
+    assert p.source == "paper"
+    assert dict(p.values) == {"oac": 0.6, "spc": 0.0, "tmp": 1.0, "flt": -1.0, "pwr": 1.0,
+                              "rep": -1.0}
+
+
+def test_every_preset_is_complete_and_in_range():
+    for p in load_presets().values():
+        assert set(p.values) == {"oac", "spc", "tmp", "flt", "pwr", "rep"}
+        p.expressivity()  # validates ranges
+
+
+def test_unknown_preset_names_the_known_ones():
+    with pytest.raises(ValueError, match="abrupt"):
+        preset("grumpy")
+
+
+def test_cli_preset_then_set_overrides(tmp_path):
+    out = tmp_path / "a.json"
+    r = CliRunner().invoke(synth, ["beat_down", "--preset", "abrupt", "--set", "pwr=-1",
+                                   "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    meta = json.loads(out.read_text())["meta"]
+    assert meta["expressivity"]["tmp"] == 1.0 and meta["expressivity"]["flt"] == -1.0
+    assert meta["expressivity"]["pwr"] == -1.0
+
+
+def test_cli_unknown_preset_is_a_clean_error():
+    r = CliRunner().invoke(features, ["beat_down", "--preset", "grumpy"])
+    assert r.exit_code == 2 and "unknown preset" in r.output and "Traceback" not in r.output
