@@ -1,0 +1,132 @@
+"""Stimulus pipeline benchmark (not a test): prints figures and ratios measured in this one run.
+
+1. frames/s of the whole pipeline on one process (synthesis + posing + render + H.264 encode)
+   against pyrender alone rendering the same scene in a loop (target ratio >= 0.9);
+2. speed-up of the same render jobs from 1 to 2 worker processes;
+3. time to build the smoke set from scratch (fresh cache) and, with --paper, paper-study1;
+4. time of a rebuild with nothing changed (cache only).
+
+Usage: PYOPENGL_PLATFORM=egl .venv/bin/python bench/render.py [--paper] [--size 320x240]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from stimuli.build import build_stimuli, pad, render_job  # noqa: E402
+from stimuli.cache import ClipCache, clip_key  # noqa: E402
+from stimuli.encode import encode_mp4  # noqa: E402
+from stimuli.executors import make_executor  # noqa: E402
+from stimuli.render import RenderSettings, get_renderer, render_frames, scene_for  # noqa: E402
+
+
+def pipeline_vs_pyrender(settings: RenderSettings, gesture: str, reps: int) -> None:
+    from synthesis import synthesize_gesture
+
+    # warm up: GL context, shaders, meshes on the GPU side
+    anim = synthesize_gesture(gesture, fps=settings.fps)
+    scene = scene_for(settings)
+    scene.pose(anim.global_positions[0], anim.global_rotations[0])
+    scene.render()
+    tmp = Path(tempfile.mkdtemp(prefix="bench-render-"))
+
+    # Interleaved (clip, then the same number of bare renders): on a shared machine both halves
+    # see the same background load, so the ratio stays meaningful.
+    renderer = get_renderer(settings.width, settings.height)
+    frames, pipe, alone = 0, 0.0, 0.0
+    for i in range(reps):
+        t0 = time.perf_counter()
+        a = synthesize_gesture(gesture, expressivity={"spc": (i % 3 - 1) * 0.5}, fps=settings.fps)
+        n = encode_mp4(render_frames(a, settings), tmp / f"c{i}.mp4", settings.fps,
+                       settings.width, settings.height, settings.crf)
+        pipe += time.perf_counter() - t0
+        t0 = time.perf_counter()
+        for _ in range(n):
+            renderer.render(scene.scene)
+        alone += time.perf_counter() - t0
+        frames += n
+    shutil.rmtree(tmp, ignore_errors=True)
+    fp, fa = frames / pipe, frames / alone
+    print(f"[1] {settings.width}x{settings.height}, {frames} frames ({reps} clips of {gesture})")
+    print(f"    pyrender alone (same scene, render loop): {fa:7.1f} frames/s")
+    print(f"    whole pipeline (synth+pose+render+encode): {fp:7.1f} frames/s")
+    print(f"    ratio pipeline / pyrender alone: {fp / fa:.3f}  (target >= 0.9)")
+
+
+def worker_speedup(settings: RenderSettings, gesture: str, n_clips: int) -> None:
+    from synthesis import synthesize_gesture
+
+    anims = []
+    for i in range(n_clips):
+        a = synthesize_gesture(gesture, expressivity={"spc": -1 + 2 * i / max(1, n_clips - 1)},
+                               fps=settings.fps)
+        anims.append(pad(a, 0, a.n_frames))
+    n_frames = sum(a.n_frames for a in anims)
+    times = {}
+    for workers in (1, 2):
+        cache = Path(tempfile.mkdtemp(prefix=f"bench-w{workers}-"))
+        with make_executor(workers) as (ex, _desc):
+            # start-up (spawn + GL context) is excluded: one warm-up job per worker first
+            warm = [ex.submit(render_job, clip_key(anims[0], settings) + f"w{k}",
+                              anims[0].rotations, anims[0].root_positions, settings.fps, settings,
+                              0, str(cache)) for k in range(workers)]
+            for f in warm:
+                f.result()
+            t0 = time.perf_counter()
+            futs = [ex.submit(render_job, clip_key(a, settings), a.rotations, a.root_positions,
+                              settings.fps, settings, 0, str(cache)) for a in anims]
+            for f in futs:
+                f.result()
+            times[workers] = time.perf_counter() - t0
+        assert all(ClipCache(cache).lookup(clip_key(a, settings)) for a in anims)
+        shutil.rmtree(cache, ignore_errors=True)
+    print(f"[2] {n_clips} clips, {n_frames} frames: 1 worker {times[1]:.1f} s "
+          f"({n_frames / times[1]:.1f} frames/s), 2 workers {times[2]:.1f} s "
+          f"({n_frames / times[2]:.1f} frames/s); speed-up {times[1] / times[2]:.2f}x")
+
+
+def build_time(design: Path, label: str) -> None:
+    out = Path(tempfile.mkdtemp(prefix=f"bench-{label}-"))
+    t0 = time.perf_counter()
+    report = build_stimuli(design, out, progress=False)
+    cold = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    again = build_stimuli(design, out, progress=False)
+    warm = time.perf_counter() - t0
+    print(f"[3] {label}: {report.n_clips} clips / {report.n_pairs} pairs from scratch in "
+          f"{cold:.1f} s on {report.executor}; rebuild with nothing changed {warm:.1f} s "
+          f"({again.rendered} rendered); checks {'passed' if report.passed else 'FAILED: ' + str(len(report.failed_pairs)) + ' pairs'}")
+    shutil.rmtree(out, ignore_errors=True)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--size", default="320x240")
+    ap.add_argument("--gesture", default="beat_down")
+    ap.add_argument("--reps", type=int, default=6)
+    ap.add_argument("--paper", action="store_true", help="also build paper-study1 from scratch")
+    ap.add_argument("--no-smoke", action="store_true")
+    args = ap.parse_args()
+    w, h = (int(x) for x in args.size.split("x"))
+    settings = RenderSettings(width=w, height=h)
+    print(f"cores: {os.cpu_count()}, PYOPENGL_PLATFORM={os.environ['PYOPENGL_PLATFORM']}")
+    pipeline_vs_pyrender(settings, args.gesture, args.reps)
+    worker_speedup(settings, args.gesture, 8)
+    if not args.no_smoke:
+        build_time(ROOT / "examples" / "designs" / "smoke.toml", "smoke")
+    if args.paper:
+        build_time(ROOT / "examples" / "designs" / "paper-study1.toml", "paper-study1")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,364 @@
+"""Build a stimulus set from a design: synthesise, pad, render (cached, in parallel), check, write.
+
+Order of work and why:
+1. Synthesise every clip of the design in this process (cheap numpy) and pad all clips of a base to
+   one length, so both clips of every pair last exactly as long (a pair that differs in duration
+   gives the answer away).
+2. Hash each padded animation into a cache key; only clips missing from the cache become jobs.
+3. Jobs run on an executor (process pool, in-process, or Dask). Each finished clip is renamed into
+   the cache and appended to ``.progress.jsonl`` at once, so an interrupted build loses nothing.
+4. Link clips into ``DIR/clips``, compute each pair's feature differences, run the checks, and
+   write ``manifest.json`` atomically, with every pair's check result in it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, Future, wait
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from synthesis.animation import Animation
+
+from .cache import STIMULI_VERSION, ClipCache, clip_key, file_sha256
+from .check import CheckReport, check_stimuli
+from .design import ClipSpec, Design, PairSpec, load_design
+from .executors import InlineExecutor, default_workers, make_executor
+from .manifest import write_manifest
+from .render import RenderSettings, frame_camera
+
+PROGRESS = ".progress.jsonl"
+
+
+@dataclass
+class BuildReport:
+    """What a build did; ``str()`` is the one-line summary the CLI prints."""
+
+    out_dir: Path
+    manifest_path: Path
+    n_clips: int
+    n_pairs: int
+    rendered: int
+    cached: int
+    seconds: float
+    executor: str
+    check: CheckReport | None = None
+    failed_pairs: list[str] = field(default_factory=list)
+
+    @property
+    def passed(self) -> bool:
+        return self.check is None or self.check.passed
+
+    def __str__(self) -> str:
+        status = "all checks passed" if self.passed else (
+            f"CHECKS FAILED ({len(self.failed_pairs)} pairs, "
+            f"{len(self.check.clip_problems) if self.check else 0} clip problems)")
+        return (f"{self.n_clips} clips ({self.rendered} rendered, {self.cached} cached), "
+                f"{self.n_pairs} pairs in {self.seconds:.1f} s on {self.executor}; {status}; "
+                f"manifest: {self.manifest_path}")
+
+
+# ------------------------------------------------------------------------------- synthesis
+def synthesize_clip(design: Design, spec: ClipSpec) -> Animation:
+    """The raw (unpadded) animation of one clip, from the synthesis package's public API."""
+    import synthesis
+
+    base = design.base(spec.base)
+    fps = float(design.render.fps)
+    if base.kind == "gesture":
+        values = spec.values()
+        anim = synthesis.synthesize_gesture(  # type: ignore[attr-defined]
+            base.source, expressivity=values, profile=design.profile, agent=base.agent, fps=fps)
+        if values["oac"] <= 1.0 - LONE_GESTURE_ACTIVATION:
+            return hold_first_pose(anim)
+        return anim
+    return synthesis.synthesize_utterance(  # type: ignore[attr-defined]
+        base.source, agent=base.agent, expressivity=spec.values(), profile=design.profile, fps=fps)
+
+
+# A lone gesture base is one communicative act of full activation; the oac filter
+# (activation > 1 - oac, REFERENCE.md "OAC") keeps it for every oac > 0. synthesize_gesture
+# plans a lexeme directly, without tags, so the build applies the filter for gesture bases.
+LONE_GESTURE_ACTIVATION = 1.0
+
+
+def hold_first_pose(anim: Animation) -> Animation:
+    """'No gesture': the animation's own rest pose (first frame) held for its whole length."""
+    idx = np.zeros(anim.n_frames, dtype=int)
+    return Animation(rotations=anim.rotations[idx], root_positions=anim.root_positions[idx],
+                     fps=anim.fps, skeleton=anim.skeleton, gestures=(),
+                     meta={**dict(anim.meta), "oac_filtered": True})
+
+
+def clip_features(anim: Animation) -> dict[str, float]:
+    """Objective motion features (synthesis.features), rounded for a readable manifest."""
+    from synthesis.features import compute_features  # type: ignore[import-not-found]
+
+    out = {}
+    for k, v in compute_features(anim).items():
+        f = float(v)
+        out[str(k)] = round(f, 6) if np.isfinite(f) else 0.0
+    return out
+
+
+def pad(anim: Animation, lead_frames: int, total_frames: int) -> Animation:
+    """Hold the first pose for ``lead_frames`` and the last until ``total_frames``."""
+    n = anim.n_frames
+    tail = total_frames - lead_frames - n
+    if tail < 0:
+        raise ValueError(f"cannot pad {n} frames into {total_frames} with {lead_frames} lead-in")
+    idx = np.concatenate([np.zeros(lead_frames, int), np.arange(n), np.full(tail, n - 1)])
+    return Animation(rotations=anim.rotations[idx], root_positions=anim.root_positions[idx],
+                     fps=anim.fps, skeleton=anim.skeleton, gestures=anim.gestures,
+                     meta={**dict(anim.meta), "lead_in_frames": lead_frames})
+
+
+def poster_frame(anim: Animation, lead_frames: int) -> int:
+    """Frame shown before playback: the first stroke end if any gesture, else the middle."""
+    for g in anim.gestures:
+        t = g.phase_times.get("stroke_end") or g.phase_times.get("stroke")
+        if t is not None:
+            return int(min(anim.n_frames - 1, lead_frames + round(float(t) * anim.fps)))
+    return anim.n_frames // 2
+
+
+# ------------------------------------------------------------------------------- render job
+def render_job(key: str, rotations: np.ndarray, root_positions: np.ndarray, fps: float,
+               settings: RenderSettings, poster: int, cache_root: str,
+               audio_text: Any = None) -> dict[str, Any]:
+    """Render and encode one clip into the cache (runs in a worker; arguments are picklable)."""
+    from .encode import encode_mp4, probe, write_png
+    from .render import render_frames
+
+    t0 = time.perf_counter()
+    anim = Animation(rotations=rotations, root_positions=root_positions, fps=fps)
+    cache = ClipCache(cache_root)
+    mp4, png, meta = cache.paths(key)
+    mp4.parent.mkdir(parents=True, exist_ok=True)
+    audio = None
+    if audio_text:
+        from .speech import speech_track
+
+        audio = speech_track(audio_text, anim.n_frames / fps, mp4.with_suffix(".wav"))
+    poster_img: list[np.ndarray] = []
+
+    def frames() -> Any:
+        for i, f in enumerate(render_frames(anim, settings)):
+            if i == poster:
+                poster_img.append(f)
+            yield f
+
+    tmp_mp4 = mp4.with_name(f".{key}.{os.getpid()}.mp4")
+    n = encode_mp4(frames(), tmp_mp4, fps, settings.width, settings.height, settings.crf,
+                   audio_path=audio)
+    if audio is not None:
+        Path(audio).unlink(missing_ok=True)
+    write_png(poster_img[0] if poster_img else np.zeros((settings.height, settings.width, 3),
+                                                         np.uint8), png)
+    info = probe(tmp_mp4)
+    record = {"key": key, "sha256": file_sha256(tmp_mp4), "size": tmp_mp4.stat().st_size,
+              "frames": n, "probe": info.__dict__, "seconds": round(time.perf_counter() - t0, 3),
+              "pid": os.getpid()}
+    meta.write_text(json.dumps(record))
+    os.replace(tmp_mp4, mp4)  # last: the entry becomes visible only when complete
+    return record
+
+
+# ------------------------------------------------------------------------------- build
+def build_stimuli(design_path: str | Path, out_dir: str | Path, workers: int | None = None,
+                  scheduler: str | None = None, progress: bool = True,
+                  cache_dir: str | Path | None = None,
+                  on_clip: Callable[[dict[str, Any]], None] | None = None,
+                  synthesizer: Callable[[Design, ClipSpec], Animation] | None = None
+                  ) -> BuildReport:
+    """Build (or resume, or refresh) the stimulus set of ``design_path`` in ``out_dir``.
+
+    ``cache_dir`` defaults to ``$GESTURELAB_CACHE`` or ``out_dir/.cache``; clips in ``out_dir/clips``
+    are hard links into it. Raises ``DesignError`` for a bad design; failing checks do not raise
+    (see ``BuildReport.passed``) but are marked in the manifest. ``synthesizer`` replaces
+    :func:`synthesize_clip` (other motion sources; tests); ``on_clip`` is called per rendered clip.
+    """
+    t0 = time.perf_counter()
+    design = load_design(design_path)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    cache = ClipCache(cache_dir or os.environ.get("GESTURELAB_CACHE") or out / ".cache")
+    settings = design.render
+    fps = float(settings.fps)
+    specs = design.clips()
+    pairs = design.pairs()
+
+    raw: dict[ClipSpec, Animation] = {}
+    for spec in specs:
+        try:
+            raw[spec] = (synthesizer or synthesize_clip)(design, spec)
+        except ValueError as e:
+            raise RuntimeError(f"{design.path}: base {spec.base!r} at {spec.values()}: {e}") from e
+    lead = int(round(design.lead_in_s * fps))
+    tail = int(round(design.tail_s * fps))
+    length = {b.id: lead + tail + max(raw[s].n_frames for s in specs if s.base == b.id)
+              for b in design.bases if any(s.base == b.id for s in specs)}
+    clips: dict[ClipSpec, dict[str, Any]] = {}
+    jobs: list[tuple[ClipSpec, str, Animation, int, Any]] = []
+    for spec in specs:
+        anim = pad(raw[spec], lead, length[spec.base])
+        audio_text = _speech_words(raw[spec], lead / fps) if design.speech else None
+        key = clip_key(anim, settings, json.dumps(audio_text) if audio_text else None)
+        clips[spec] = {"key": key, "anim": anim, "features": clip_features(raw[spec])}
+        if cache.lookup(key) is None and all(j[1] != key for j in jobs):  # identical motion once
+            jobs.append((spec, key, anim, poster_frame(anim, lead), audio_text))
+
+    rendered = 0
+    log = out / PROGRESS
+    n_workers = min(workers or default_workers(), max(1, len(jobs)))
+    with make_executor(n_workers, scheduler if jobs else None) as (ex, desc):
+        bar = _bar(len(specs), len(specs) - len(jobs), progress)
+        # A bounded window of jobs in flight: finished clips are recorded one by one (resume),
+        # and at most a few animations are pickled and queued at a time.
+        window = (1 if isinstance(ex, InlineExecutor) else 256 if scheduler else 2 * n_workers)
+        todo = list(jobs)
+        pending: dict[Future[Any], ClipSpec] = {}
+        try:
+            while todo or pending:
+                while todo and len(pending) < window:
+                    spec, key, a, poster, audio = todo.pop(0)
+                    fut = ex.submit(render_job, key, np.asarray(a.rotations),
+                                    np.asarray(a.root_positions), fps, settings, poster,
+                                    str(cache.root), audio)
+                    pending[fut] = spec
+                done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    spec = pending.pop(fut)
+                    rec = fut.result()
+                    rendered += 1
+                    with open(log, "a", encoding="utf-8") as f:
+                        f.write(json.dumps({"key": rec["key"], "base": spec.base,
+                                            "seconds": rec["seconds"]}) + "\n")
+                    if bar is not None:
+                        bar.update(1)
+                    if on_clip is not None:
+                        on_clip(rec)
+        finally:
+            for fut in pending:
+                fut.cancel()
+            if bar is not None:
+                bar.close()
+
+    manifest = _manifest(design, clips, pairs, cache, out, settings)  # links the clips into out
+    report = check_stimuli(out, manifest=manifest)  # before writing: never a manifest unchecked
+    for p in manifest["pairs"]:
+        p["check"] = report.pair_results.get(p["id"], {"passed": True, "reasons": []})
+    manifest["check"] = {"passed": report.passed, "clip_problems": report.clip_problems,
+                         "failed_pairs": report.failed_pairs}
+    mpath = write_manifest(out, manifest)
+    log.unlink(missing_ok=True)  # everything is in the manifest now
+    return BuildReport(out, mpath, len(specs), len(pairs), rendered, len(specs) - len(jobs),
+                       time.perf_counter() - t0, desc, report, report.failed_pairs)
+
+
+def _speech_words(anim: Animation, offset: float) -> list[list[Any]] | None:
+    """(text, start, end) per word in clip time: synthesis word times + its time shift + lead-in."""
+    words = anim.meta.get("words")
+    if not words:
+        return None
+    shift = float(anim.meta.get("time_offset", 0.0) or 0.0) + offset
+    out = []
+    for w in words:
+        if isinstance(w, dict):
+            text, start, end = w.get("text"), w.get("start"), w.get("end")
+        else:
+            text, start, end = w[0], w[1], w[2]
+        if text and start is not None and end is not None:
+            out.append([str(text), round(float(start) + shift, 4), round(float(end) + shift, 4)])
+    return out or None
+
+
+def _bar(total: int, initial: int, enabled: bool) -> Any:
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=initial, unit="clip", desc="clips", dynamic_ncols=True,
+                bar_format="{desc}: {n_fmt}/{total_fmt} |{bar}| {rate_fmt} elapsed {elapsed} "
+                           "left {remaining}")
+
+
+def clip_id(spec: ClipSpec, key: str) -> str:
+    """Base, what was asked (spec digest) and what came out (content key).
+
+    Two specs may synthesise identical motion (e.g. a dimension the planner ignores for this
+    base); they stay two clips with their own expressivity labels, sharing one cached file, so the
+    check can report the pair as identical instead of silently merging the clips.
+    """
+    import hashlib
+
+    spec_digest = hashlib.sha256(repr((spec.base, spec.expressivity)).encode()).hexdigest()
+    return f"{spec.base}-{spec_digest[:6]}{key[:6]}"
+
+
+def _manifest(design: Design, clips: dict[ClipSpec, dict[str, Any]], pairs: list[PairSpec],
+              cache: ClipCache, out: Path, settings: RenderSettings) -> dict[str, Any]:
+    framing = frame_camera(settings).fingerprint()
+    records = []
+    ids: dict[ClipSpec, str] = {}
+    for spec, c in clips.items():
+        cid = clip_id(spec, c["key"])
+        ids[spec] = cid
+        info = cache.lookup(c["key"])
+        if info is None:
+            raise RuntimeError(f"clip {cid} is missing from the cache after rendering")
+        cache.link_into(c["key"], out / "clips" / f"{cid}.mp4", out / "clips" / f"{cid}.png")
+        n = int(info["frames"])
+        records.append({
+            "id": cid, "file": f"clips/{cid}.mp4", "poster": f"clips/{cid}.png",
+            "sha256": info["sha256"], "duration_s": round(n / settings.fps, 6),
+            "fps": settings.fps if settings.fps != int(settings.fps) else int(settings.fps),
+            "frames": n, "width": settings.width, "height": settings.height, "base": spec.base,
+            "expressivity": spec.values(), "features": c["features"],
+            "render": {"framing": framing, "key": c["key"], "settings": json.loads(settings.key())},
+            "gestures": [g.lexeme for g in c["anim"].gestures],
+        })
+    keep = {r["file"].split("/", 1)[1] for r in records} | {r["poster"].split("/", 1)[1]
+                                                            for r in records}
+    for f in (out / "clips").iterdir():  # clips of earlier versions of the design
+        if f.is_file() and f.name not in keep:
+            f.unlink()
+    pair_records = []
+    for p in pairs:
+        fa, fb = clips[p.a]["features"], clips[p.b]["features"]
+        pair_records.append({
+            "id": p.id, "base": p.base, "kind": p.kind, "dimension": p.dimension,
+            "direction": p.direction, "magnitude": p.magnitude, "clip_a": ids[p.a],
+            "clip_b": ids[p.b],
+            "values": None if p.dimension is None else {
+                "a": p.a.values()[p.dimension], "b": p.b.values()[p.dimension]},
+            "feature_differences": {k: round(fb[k] - fa[k], 6) for k in fa if k in fb},
+        })
+    c = design.checks
+    return {
+        "design": design.name, "design_file": design.path, "description": design.description,
+        "created": datetime.now(UTC).isoformat(timespec="seconds"),
+        "software": {"gesturelab": _version(), "stimuli": STIMULI_VERSION},
+        "profile": design.profile, "scheme": design.scheme, "seed": design.seed,
+        "checks_config": {"margin": c.margin, "tolerance": c.tolerance,
+                          "tolerances": dict(c.tolerances), "exempt_others": list(c.exempt_others),
+                          "allow": {d: list(f) for d, f in c.allow}},
+        "clips": records, "pairs": pair_records,
+    }
+
+
+def _version() -> str:
+    """The installed distribution's version (stimuli must not import the gesturelab package)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("gesturelab")
+    except PackageNotFoundError:  # pragma: no cover - running from an uninstalled checkout
+        return STIMULI_VERSION

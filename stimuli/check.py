@@ -1,0 +1,180 @@
+"""Quality checks of a built stimulus set, before any participant sees it.
+
+Why each check: a clip that does not match its hash is not the clip the manifest describes; a pair
+whose clips differ in length, rate, size or framing leaks the answer; a test pair whose intended
+dimension does not move its claimed feature (profile ``claims``) in the stated direction, or that
+also moves another dimension's feature, does not test what it claims. Failing pairs are reported and
+marked ``"check": {"passed": false, "reasons": [...]}`` in the manifest; the study app drops them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from synthesis.vocab import DIMENSION_RANGES
+
+from .cache import file_sha256
+from .encode import EncodeError, probe
+from .manifest import read_manifest
+
+
+@dataclass
+class CheckReport:
+    clip_problems: list[str] = field(default_factory=list)
+    pair_results: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+    @property
+    def failed_pairs(self) -> list[str]:
+        return [pid for pid, r in self.pair_results.items() if not r["passed"]]
+
+    @property
+    def passed(self) -> bool:
+        return not self.clip_problems and not self.failed_pairs
+
+    def lines(self) -> list[str]:
+        out = [f"clip: {p}" for p in self.clip_problems]
+        for pid in self.failed_pairs:
+            out.extend(f"pair {pid}: {r}" for r in self.pair_results[pid]["reasons"])
+        return out
+
+
+def relative_change(lo: float, hi: float) -> float:
+    """(hi - lo) / |lo|, with |hi| as the scale when lo is 0 (0 -> x counts as a full change)."""
+    scale = abs(lo) if abs(lo) > 1e-12 else abs(hi)
+    return 0.0 if scale <= 1e-12 else (hi - lo) / scale
+
+
+def check_clip(root: Path, clip: dict[str, Any], deep: bool = True) -> list[str]:
+    """Problems of one clip: missing file, hash mismatch, wrong codec/pixel format/size/frames."""
+    cid = clip["id"]
+    path = root / clip["file"]
+    if not path.is_file():
+        return [f"{cid}: file {clip['file']} is missing"]
+    problems = []
+    if file_sha256(path) != clip["sha256"]:
+        problems.append(f"{cid}: {clip['file']} does not match its sha256 (modified or corrupted)")
+        return problems
+    if not deep:
+        return problems
+    try:
+        info = probe(path)
+    except EncodeError as e:
+        return [f"{cid}: {e}"]
+    if info.codec != "h264" or info.pix_fmt != "yuv420p":
+        problems.append(f"{cid}: codec/pix_fmt {info.codec}/{info.pix_fmt}, expected h264/yuv420p")
+    if (info.width, info.height) != (clip["width"], clip["height"]):
+        problems.append(f"{cid}: size {info.width}x{info.height} != manifest "
+                        f"{clip['width']}x{clip['height']}")
+    if abs(info.fps - float(clip["fps"])) > 1e-3:
+        problems.append(f"{cid}: {info.fps} fps != manifest {clip['fps']}")
+    if "frames" in clip and info.n_frames != clip["frames"]:
+        problems.append(f"{cid}: {info.n_frames} frames != manifest {clip['frames']}")
+    if not info.faststart:
+        problems.append(f"{cid}: moov atom is not before mdat (no +faststart)")
+    return problems
+
+
+def check_pair(pair: dict[str, Any], a: dict[str, Any], b: dict[str, Any],
+               claims: dict[str, Any], config: dict[str, Any]) -> dict[str, Any]:
+    """Check one pair; returns {"passed", "reasons", "claim"?}."""
+    reasons: list[str] = []
+    for k in ("duration_s", "fps", "width", "height", "frames"):
+        if a.get(k) != b.get(k):
+            reasons.append(f"clips differ in {k}: {a.get(k)} vs {b.get(k)}")
+    fa_, fb_ = (c.get("render", {}).get("framing") for c in (a, b))
+    if fa_ != fb_:
+        reasons.append(f"clips are framed differently ({fa_} vs {fb_})")
+    result: dict[str, Any] = {"passed": True, "reasons": reasons}
+    if pair["kind"] == "catch":
+        if a["id"] != b["id"] and a["sha256"] != b["sha256"]:
+            reasons.append("catch pair clips are not identical")
+        result["passed"] = not reasons
+        return result
+    if a["sha256"] == b["sha256"]:
+        reasons.append("clips A and B are identical: the change produced no different motion")
+    dim = pair["dimension"]
+    va, vb = a["expressivity"].get(dim), b["expressivity"].get(dim)
+    if va is None or vb is None or va == vb:
+        reasons.append(f"clips do not differ in {dim} ({va} vs {vb})")
+    else:
+        sign = 1 if vb > va else -1
+        if sign != pair["direction"]:
+            reasons.append(f"direction {pair['direction']} but {dim} goes {va} -> {vb}")
+        for other in a["expressivity"]:
+            if other != dim and a["expressivity"][other] != b["expressivity"].get(other):
+                reasons.append(f"{other} also changes ({a['expressivity'][other]} -> "
+                               f"{b['expressivity'].get(other)})")
+        claim = claims.get(dim)
+        if claim is not None:
+            lo_c, hi_c = (a, b) if va < vb else (b, a)
+            f = claim.feature
+            if f not in a["features"] or f not in b["features"]:
+                reasons.append(f"feature {f} (claimed for {dim}) is missing from the clips")
+            else:
+                rel = claim.sign * relative_change(lo_c["features"][f], hi_c["features"][f])
+                lo, hi = DIMENSION_RANGES[dim]
+                margin = config.get("margin")
+                required = (float(margin) if margin is not None
+                            else claim.min_relative_change * abs(vb - va) / (hi - lo))
+                result["claim"] = {"feature": f, "sign": claim.sign,
+                                   "relative_change": round(rel, 6),
+                                   "required": round(required, 6)}
+                if rel < required or rel <= 0:
+                    reasons.append(
+                        f"{dim} should move {f} {'up' if claim.sign > 0 else 'down'} by >= "
+                        f"{required:.3g} (relative) from low to high {dim}, moved {rel:+.3g}")
+        if dim not in config.get("exempt_others", []):
+            tol_default = float(config.get("tolerance", 0.25))
+            tols = config.get("tolerances", {}) or {}
+            own = claims[dim].feature if dim in claims else None
+            allowed = set((config.get("allow") or {}).get(dim, []))
+            for odim, oc in claims.items():
+                f = oc.feature
+                if (odim == dim or f == own or f in allowed or f not in a["features"]
+                        or f not in b["features"]):
+                    continue
+                change = abs(relative_change(a["features"][f], b["features"][f]))
+                tol = float(tols.get(f, tol_default))
+                if change > tol:
+                    reasons.append(f"{f} (the {odim} feature) changes by {change:.3g} > tolerance "
+                                   f"{tol:.3g}")
+    result["passed"] = not reasons
+    return result
+
+
+def check_stimuli(out_dir: str | Path, manifest: dict[str, Any] | None = None,
+                  deep: bool = True) -> CheckReport:
+    """Run every check on DIR (its manifest.json unless ``manifest`` is given)."""
+    root = Path(out_dir)
+    m = manifest if manifest is not None else read_manifest(root)
+    report = CheckReport()
+    clips = {c["id"]: c for c in m["clips"]}
+    for c in m["clips"]:
+        report.clip_problems.extend(check_clip(root, c, deep=deep))
+    claims: dict[str, Any] = {}
+    if m.get("profile"):
+        from synthesis.profiles import load_profile
+
+        claims = dict(load_profile(m["profile"]).claims)
+    config = m.get("checks_config") or {}
+    for p in m["pairs"]:
+        a, b = clips.get(p["clip_a"]), clips.get(p["clip_b"])
+        if a is None or b is None:
+            report.pair_results[p["id"]] = {"passed": False, "reasons": ["unknown clip id"]}
+            continue
+        report.pair_results[p["id"]] = check_pair(p, a, b, claims, config)
+    return report
+
+
+def mark_manifest(out_dir: str | Path, report: CheckReport) -> None:
+    """Write the check results into DIR/manifest.json (atomically)."""
+    from .manifest import write_manifest
+
+    m = read_manifest(out_dir)
+    for p in m["pairs"]:
+        p["check"] = report.pair_results.get(p["id"], {"passed": False, "reasons": ["not checked"]})
+    m["check"] = {"passed": report.passed, "clip_problems": report.clip_problems,
+                  "failed_pairs": report.failed_pairs}
+    write_manifest(out_dir, m)

@@ -1,0 +1,285 @@
+"""Offscreen rendering of the posed mannequin with pyrender (EGL, OSMesa fallback).
+
+Why these choices:
+- ``PYOPENGL_PLATFORM`` must be set before PyOpenGL is first imported, so it is set here, at import
+  time, and pyrender is imported lazily inside functions.
+- One ``OffscreenRenderer`` per process (module cache): creating a GL context costs ~0.5 s and
+  llvmpipe contexts are not free; worker processes each create theirs on first use.
+- The camera is fixed and frontal, and its framing is computed from the McNeill gesture space scaled
+  by the largest spatial-extent factors, so that the wrists and hands stay in frame at spc = +1 and
+  both clips of a pair are framed identically.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import threading
+from collections.abc import Iterator
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+
+def _choose_gl_platform() -> None:
+    """EGL (Mesa llvmpipe or a GPU) unless the caller chose; OSMesa when only that is installed.
+
+    Must run before PyOpenGL is imported: it reads the variable once."""
+    if os.environ.get("PYOPENGL_PLATFORM"):
+        return
+    import ctypes.util
+
+    has_egl = ctypes.util.find_library("EGL") is not None
+    has_osmesa = ctypes.util.find_library("OSMesa") is not None
+    os.environ["PYOPENGL_PLATFORM"] = "osmesa" if has_osmesa and not has_egl else "egl"
+
+
+_choose_gl_platform()
+
+from synthesis.animation import Animation  # noqa: E402
+from synthesis.skeleton import (  # noqa: E402
+    FOREARM_LENGTH,
+    LEFT_SHOULDER,
+    RIGHT_SHOULDER,
+    SOLAR_PLEXUS,
+    UPPER_ARM_LENGTH,
+)
+from synthesis.vocab import SECTOR_X, SECTOR_Y, SECTOR_Z  # noqa: E402
+
+from .avatar import avatar_digest, joint_meshes, joint_poses  # noqa: E402
+
+# Largest sector scaling of the engine profile (REFERENCE.md "SPC", spc = +1) and reach limit.
+SPC_MAX_FACTORS = (1.3, 0.6, 0.25)
+REACH_FRACTION = 0.99
+HAND_REACH = 0.20  # m from the wrist to the farthest fingertip, with a little slack
+BODY_BOX = ((-0.26, -0.16, -0.20), (0.26, 0.92, 0.16))  # trunk, head, hanging hands at rest
+
+
+@dataclass(frozen=True)
+class RenderSettings:
+    """Everything that changes pixels; part of the cache key."""
+
+    width: int = 640
+    height: int = 480
+    fps: float = 25.0
+    background: tuple[float, float, float, float] = (0.93, 0.94, 0.96, 1.0)
+    yfov_deg: float = 30.0
+    margin: float = 0.04  # fraction of the half-frame kept free at the edges
+    supersample: int = 1  # extra anti-aliasing on top of pyrender's 4x MSAA (render k x larger)
+    crf: int = 20  # H.264 constant rate factor (lower = better)
+
+    def __post_init__(self) -> None:
+        for name in ("width", "height"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or v < 16 or v > 4096 or v % 2:
+                raise ValueError(f"render.{name} must be an even integer in [16, 4096], got {v!r}")
+        if not 1 <= int(self.fps) <= 120:
+            raise ValueError(f"render.fps must be in [1, 120], got {self.fps!r}")
+        bg = tuple(float(c) for c in self.background)
+        if len(bg) == 3:
+            bg = (*bg, 1.0)
+        if len(bg) != 4 or not all(0.0 <= c <= 1.0 for c in bg):
+            raise ValueError(f"render.background must be 3 or 4 floats in [0, 1], got {self.background!r}")
+        object.__setattr__(self, "background", bg)
+        if self.supersample not in (1, 2, 3, 4):
+            raise ValueError(f"render.supersample must be 1..4, got {self.supersample!r}")
+        if not 0 <= self.crf <= 51:
+            raise ValueError(f"render.crf must be in [0, 51], got {self.crf!r}")
+
+    def key(self) -> str:
+        return json.dumps(asdict(self), sort_keys=True)
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A pinhole camera on the +z axis looking at the agent (toward -z)."""
+
+    yfov: float  # rad
+    aspect: float  # width / height
+    centre: tuple[float, float]  # world x, y the optical axis passes through
+    distance: float  # camera z position (m)
+    box: tuple[tuple[float, float, float], tuple[float, float, float]] = field(repr=False)
+
+    @property
+    def pose(self) -> np.ndarray:
+        p = np.eye(4)
+        p[:3, 3] = (self.centre[0], self.centre[1], self.distance)
+        return p
+
+    def project(self, points: np.ndarray, width: int, height: int) -> np.ndarray:
+        """(K, 2) pixel coordinates (column, row from the top) of world points."""
+        pts = np.atleast_2d(np.asarray(points, dtype=float))
+        depth = self.distance - pts[:, 2]
+        t = math.tan(self.yfov / 2.0)
+        ndc_x = (pts[:, 0] - self.centre[0]) / (depth * t * self.aspect)
+        ndc_y = (pts[:, 1] - self.centre[1]) / (depth * t)
+        return np.stack([(ndc_x + 1.0) * width / 2.0, (1.0 - ndc_y) * height / 2.0], axis=1)
+
+    def fingerprint(self) -> str:
+        """Identifies the framing; two clips with the same fingerprint are framed identically."""
+        raw = json.dumps([self.yfov, self.aspect, self.centre, self.distance])
+        return hashlib.sha256(raw.encode()).hexdigest()[:16]
+
+
+def gesture_space_points() -> np.ndarray:
+    """Wrist positions at every sector corner, scaled at spc = +1 and pulled back inside reach."""
+    plexus = np.array(SOLAR_PLEXUS)
+    reach = REACH_FRACTION * (UPPER_ARM_LENGTH + FOREARM_LENGTH)
+    xs, ys, zs = (np.array(list(d.values())) / 100.0 for d in (SECTOR_X, SECTOR_Y, SECTOR_Z))
+    grid = np.array(np.meshgrid(xs, ys, zs, indexing="ij")).reshape(3, -1).T
+    out = []
+    for shoulder, mirror in ((np.array(RIGHT_SHOULDER), 1.0), (np.array(LEFT_SHOULDER), -1.0)):
+        for scale in (np.ones(3), 1.0 + np.array(SPC_MAX_FACTORS)):
+            p = grid * scale * np.array([mirror, 1.0, 1.0]) + plexus
+            d = p - shoulder
+            n = np.linalg.norm(d, axis=1, keepdims=True)
+            p = np.where(n > reach, shoulder + d / np.maximum(n, 1e-9) * reach, p)
+            out.append(p)
+    return np.concatenate(out)
+
+
+def frame_camera(settings: RenderSettings) -> Camera:
+    """The one camera for every clip of these settings: fits gesture space + hands + body."""
+    wrists = gesture_space_points()
+    lo = np.minimum(wrists.min(axis=0) - HAND_REACH, BODY_BOX[0])
+    hi = np.maximum(wrists.max(axis=0) + HAND_REACH, BODY_BOX[1])
+    corners = np.array(np.meshgrid(*zip(lo, hi, strict=True), indexing="ij")).reshape(3, -1).T
+    cx, cy = (lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0
+    aspect = settings.width / settings.height
+    yfov = math.radians(settings.yfov_deg)
+    t = math.tan(yfov / 2.0) * (1.0 - settings.margin)
+    need_x = corners[:, 2] + np.abs(corners[:, 0] - cx) / (t * aspect)
+    need_y = corners[:, 2] + np.abs(corners[:, 1] - cy) / t
+    distance = float(max(need_x.max(), need_y.max()))
+    return Camera(yfov, aspect, (float(cx), float(cy)), distance,
+                  (tuple(map(float, lo)), tuple(map(float, hi))))  # type: ignore[arg-type]
+
+
+# ---------------------------------------------------------------- renderer (one per process)
+_LOCK = threading.Lock()
+_RENDERER: dict[str, Any] = {}
+
+
+def get_renderer(width: int, height: int) -> Any:
+    """The process's single OffscreenRenderer, resized when needed (EGL, else OSMesa)."""
+    import pyrender
+
+    r = _RENDERER.get("r")
+    if r is None:
+        try:
+            r = pyrender.OffscreenRenderer(width, height)
+        except Exception as egl_error:  # no EGL device: retry with Mesa's OSMesa
+            if os.environ.get("PYOPENGL_PLATFORM") == "osmesa":
+                raise
+            raise RuntimeError(
+                "pyrender could not create an EGL context "
+                f"({egl_error}); run with PYOPENGL_PLATFORM=osmesa (needs libosmesa6)"
+            ) from egl_error
+        _RENDERER["r"] = r
+        _RENDERER["platform"] = os.environ.get("PYOPENGL_PLATFORM", "egl")
+    if (r.viewport_width, r.viewport_height) != (width, height):
+        r.viewport_width, r.viewport_height = width, height
+    return r
+
+
+def renderer_platform() -> str:
+    return str(_RENDERER.get("platform", os.environ.get("PYOPENGL_PLATFORM", "egl")))
+
+
+class AvatarScene:
+    """A pyrender scene holding the mannequin once; ``pose`` only moves its nodes."""
+
+    def __init__(self, settings: RenderSettings) -> None:
+        import pyrender
+
+        self.settings = settings
+        self.camera = frame_camera(settings)
+        scene = pyrender.Scene(bg_color=np.array(settings.background, dtype=float),
+                               ambient_light=np.array([0.30, 0.30, 0.32], dtype=float))
+        self.nodes = []
+        idx = []
+        for jm in joint_meshes():
+            prims = []
+            for mesh, colour in jm.meshes:
+                mat = pyrender.MetallicRoughnessMaterial(
+                    baseColorFactor=np.array(colour, dtype=float), metallicFactor=0.0,
+                    roughnessFactor=0.75)
+                prims.extend(pyrender.Mesh.from_trimesh(mesh, material=mat, smooth=True).primitives)
+            self.nodes.append(scene.add(pyrender.Mesh(primitives=prims), name=jm.joint))
+            idx.append(jm.index)
+        self.indices = np.array(idx)
+        cam = pyrender.PerspectiveCamera(yfov=self.camera.yfov, aspectRatio=self.camera.aspect,
+                                         znear=0.05, zfar=20.0)
+        scene.add(cam, pose=self.camera.pose)
+        for direction, intensity in (((-0.4, 0.5, 1.0), 2.4), ((0.6, 0.2, 0.8), 0.9),
+                                     ((0.0, 0.6, -1.0), 0.6)):
+            scene.add(pyrender.DirectionalLight(color=np.ones(3), intensity=intensity),
+                      pose=_look_along(-np.array(direction, dtype=float)))
+        self.scene = scene
+
+    def pose(self, positions: np.ndarray, rotations: np.ndarray) -> None:
+        """Place every joint's node for one frame ((J, 3) positions, (J, 3, 3) rotations)."""
+        for node, pose in zip(self.nodes, joint_poses(positions, rotations, self.indices),
+                              strict=True):
+            self.scene.set_pose(node, pose)
+
+    def render(self) -> np.ndarray:
+        """(H, W, 3) uint8 of the current pose."""
+        s = self.settings
+        k = s.supersample
+        with _LOCK:
+            r = get_renderer(s.width * k, s.height * k)
+            colour, _ = r.render(self.scene)
+        if k > 1:
+            colour = colour.reshape(s.height, k, s.width, k, 3).mean(axis=(1, 3)).astype(np.uint8)
+        return np.ascontiguousarray(colour)
+
+
+def _look_along(direction: np.ndarray) -> np.ndarray:
+    """Pose whose -z axis points along ``direction`` (pyrender lights shine along their -z)."""
+    z = -direction / np.linalg.norm(direction)
+    up = np.array([0.0, 1.0, 0.0]) if abs(z[1]) < 0.95 else np.array([1.0, 0.0, 0.0])
+    x = np.cross(up, z)
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    p = np.eye(4)
+    p[:3, 0], p[:3, 1], p[:3, 2] = x, y, z
+    return p
+
+
+_SCENES: dict[str, AvatarScene] = {}
+
+
+def scene_for(settings: RenderSettings) -> AvatarScene:
+    """Scenes are cached per settings so a worker builds the meshes once for all its clips."""
+    key = settings.key()
+    if key not in _SCENES:
+        _SCENES[key] = AvatarScene(settings)
+    return _SCENES[key]
+
+
+def render_frames(anim: Animation, settings: RenderSettings) -> Iterator[np.ndarray]:
+    """Yield one RGB frame per animation frame."""
+    scene = scene_for(settings)
+    pos, rot = anim.global_positions, anim.global_rotations
+    for t in range(anim.n_frames):
+        scene.pose(pos[t], rot[t])
+        yield scene.render()
+
+
+def render_still(anim: Animation, settings: RenderSettings, frame: int = 0) -> np.ndarray:
+    scene = scene_for(settings)
+    scene.pose(anim.global_positions[frame], anim.global_rotations[frame])
+    return scene.render()
+
+
+def render_identity() -> dict[str, str]:
+    """What besides settings determines pixels: avatar and renderer versions (cache key part)."""
+    try:
+        from pyrender.version import __version__ as pv
+    except Exception:  # pragma: no cover
+        pv = "unknown"
+    return {"avatar": avatar_digest(), "pyrender": str(pv)}

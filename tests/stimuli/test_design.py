@@ -1,0 +1,130 @@
+"""Design files: pair construction semantics and line-numbered validation errors."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from stimuli_testlib import write_design  # type: ignore[import-not-found]
+
+from stimuli.design import DesignError, load_design
+
+GOOD = """
+name = "t"
+seed = 1
+scheme = "neutral_vs_modified"
+dimensions = ["oac", "spc"]
+magnitudes = [1.0, 0.5]
+catch_per_base = 2
+practice = 2
+
+[[bases]]
+id = "g"
+gesture = "{g}"
+"""
+
+
+def test_neutral_vs_modified_pairs_and_directions(tmp_path: Path, gesture_name: str) -> None:
+    d = load_design(write_design(tmp_path / "d.toml", GOOD.format(g=gesture_name)))
+    pairs = {p.id: p for p in d.pairs() if p.kind == "test"}
+    up = pairs["g-spc-up-0.5"]
+    assert up.a.values()["spc"] == 0.0 and up.b.values()["spc"] == 0.5 and up.direction == 1
+    down = pairs["g-spc-down-1"]
+    assert down.a.values()["spc"] == 0.0 and down.b.values()["spc"] == -1.0
+    assert down.direction == -1
+    # every other dimension is at its neutral value in both clips
+    for p in pairs.values():
+        for code in ("tmp", "flt", "pwr", "rep"):
+            assert p.a.values()[code] == p.b.values()[code] == 0.0
+    # oac of a lone gesture: 1 (gesture) vs 0 (none); "up" shows none first, then the gesture
+    oup, odown = pairs["g-oac-up-1"], pairs["g-oac-down-1"]
+    assert (oup.a.values()["oac"], oup.b.values()["oac"], oup.direction) == (0.0, 1.0, 1)
+    assert (odown.a.values()["oac"], odown.b.values()["oac"], odown.direction) == (1.0, 0.0, -1)
+    # a lone gesture is on or off: no oac pairs at magnitude 0.5 (they would be identical)
+    assert "g-oac-down-0.5" not in pairs and "g-oac-up-0.5" not in pairs
+    # rep of a speech-free gesture: rep <= 0 is "no repetition", so both directions use 0 vs +m
+    assert (pairs["g-spc-up-1"].a.values()["rep"], pairs["g-spc-up-1"].b.values()["rep"]) == (0, 0)
+
+
+def test_catch_and_practice(tmp_path: Path, gesture_name: str) -> None:
+    d = load_design(write_design(tmp_path / "d.toml", GOOD.format(g=gesture_name)))
+    all_pairs = d.pairs()
+    catch = [p for p in all_pairs if p.kind == "catch"]
+    assert len(catch) == 2 and all(p.a == p.b and p.dimension is None for p in catch)
+    practice = [p for p in all_pairs if p.kind == "practice"]
+    assert len(practice) == 2 and all(p.direction in (1, -1) for p in practice)
+    # the seed decides, reproducibly
+    again = load_design(write_design(tmp_path / "e.toml", GOOD.format(g=gesture_name))).pairs()
+    assert [p.id for p in again] == [p.id for p in all_pairs]
+    # shared clips: identical specs are one clip
+    assert len(d.clips()) == len({c for p in all_pairs for c in (p.a, p.b)})
+
+
+def test_low_vs_high_and_counterbalance(tmp_path: Path, gesture_name: str) -> None:
+    text = GOOD.format(g=gesture_name).replace('"neutral_vs_modified"', '"low_vs_high"')
+    text = text.replace('dimensions = ["oac", "spc"]', 'dimensions = ["pwr"]\ncounterbalance = true')
+    d = load_design(write_design(tmp_path / "d.toml", text))
+    pairs = {p.id: p for p in d.pairs() if p.kind == "test"}
+    p = pairs["g-pwr-up-0.5"]
+    assert (p.a.values()["pwr"], p.b.values()["pwr"], p.direction) == (-0.5, 0.5, 1)
+    r = pairs["g-pwr-up-0.5-r"]
+    assert (r.a, r.b, r.direction) == (p.b, p.a, -1)
+
+
+@pytest.mark.parametrize("edit, line, message", [
+    (('magnitudes = [1.0, 0.5]', 'magnitudes = [1.0, 1.5]'), 5, "magnitudes"),
+    (('dimensions = ["oac", "spc"]', 'dimensions = ["oac", "speed"]'), 4, "unknown dimension 'speed'"),
+    (('scheme = "neutral_vs_modified"', 'scheme = "pairs"'), 3, "scheme must be one of"),
+    (('id = "g"', 'id = "g"\ncolour = 1'), 11, "unknown key 'colour'"),
+    (('[[bases]]', '[render]\nwidth = 161\n\n[[bases]]'), 10, "even integer"),
+    (('[[bases]]', '[[bases]]\nexpressivity = { spc = 3 }'), 10, "spc must be a number in"),
+    (('seed = 1', 'seed = "one"'), 2, "seed must be of type int"),
+    (('catch_per_base = 2', 'catch_per_base = = 2'), 6, "malformed TOML"),
+])
+def test_bad_design_names_file_line_and_cause(tmp_path: Path, gesture_name: str,
+                                              edit: tuple[str, str], line: int,
+                                              message: str) -> None:
+    text = GOOD.format(g=gesture_name).replace(*edit)
+    path = write_design(tmp_path / "bad.toml", text)
+    with pytest.raises(DesignError) as exc:
+        load_design(path)
+    assert exc.value.line == line, str(exc.value)
+    assert message in str(exc.value)
+    assert str(exc.value).startswith(f"{path}:{line}: ")
+
+
+def test_missing_bases_and_missing_utterance_file(tmp_path: Path) -> None:
+    with pytest.raises(DesignError, match="at least one"):
+        load_design(write_design(tmp_path / "a.toml", 'name = "x"\n'))
+    p = write_design(tmp_path / "b.toml", '[[bases]]\nid = "u"\nutterance = "nope.xml"\n')
+    with pytest.raises(DesignError, match="utterance file not found") as exc:
+        load_design(p)
+    assert exc.value.line == 3
+
+
+def test_cli_build_with_bad_design_exits_2_without_traceback(tmp_path: Path,
+                                                             gesture_name: str) -> None:
+    from click.testing import CliRunner
+
+    from stimuli.cli import stimuli
+
+    bad = write_design(tmp_path / "bad.toml", GOOD.format(g=gesture_name).replace(
+        'seed = 1', 'seed = 1\nmagnitudes_typo = 2'))
+    res = CliRunner().invoke(stimuli, ["build", str(bad), "-o", str(tmp_path / "out")])
+    assert res.exit_code == 2
+    assert f"{bad}:3: unknown key 'magnitudes_typo'" in res.output
+    assert "Traceback" not in res.output
+    assert not (tmp_path / "out" / "manifest.json").exists()
+
+
+def test_cli_check_of_a_folder_without_manifest_exits_2(tmp_path: Path) -> None:
+    from click.testing import CliRunner
+
+    from stimuli.cli import stimuli
+
+    res = CliRunner().invoke(stimuli, ["check", str(tmp_path)])
+    assert res.exit_code == 2 and "manifest.json: not found" in res.output
+    (tmp_path / "manifest.json").write_text('{"clips": [], "pairs": [}')
+    res = CliRunner().invoke(stimuli, ["check", str(tmp_path)])
+    assert res.exit_code == 2 and "manifest.json:1: invalid JSON" in res.output
+    assert (tmp_path / "manifest.json").read_text() == '{"clips": [], "pairs": [}'  # untouched

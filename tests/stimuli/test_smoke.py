@@ -1,0 +1,43 @@
+"""The shipped smoke design, reduced (one base, 96x72), built with the real synthesis package."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+from stimuli.build import build_stimuli
+from stimuli.check import check_stimuli
+from stimuli.design import load_design
+from stimuli.manifest import read_manifest
+
+pytestmark = [pytest.mark.render, pytest.mark.slow]
+SMOKE = Path(__file__).resolve().parents[2] / "examples" / "designs" / "smoke.toml"
+
+
+def test_full_smoke_design_covers_all_six_dimensions_in_both_directions() -> None:
+    d = load_design(SMOKE)
+    tests = [p for p in d.pairs() if p.kind == "test"]
+    assert {(p.dimension, p.direction) for p in tests} == {
+        (dim, s) for dim in ("oac", "spc", "tmp", "flt", "pwr", "rep") for s in (1, -1)}
+    assert any(p.kind == "catch" for p in d.pairs()) and any(p.kind == "practice" for p in d.pairs())
+    assert 20 <= len(d.clips()) <= 40
+
+
+def test_reduced_smoke_builds_and_passes_its_checks(tmp_path: Path) -> None:
+    text = SMOKE.read_text()
+    text = re.sub(r"width = \d+", "width = 96", text)
+    text = re.sub(r"height = \d+", "height = 72", text)
+    text = text[: text.index("[[bases]]\nid = \"small\"")]  # keep the first base only
+    design = tmp_path / "smoke-small.toml"
+    design.write_text(text)
+    out = tmp_path / "set"
+    report = build_stimuli(design, out, workers=2, progress=False)
+    m = read_manifest(out)
+    assert report.n_clips == len(m["clips"]) == 11
+    assert {(p["dimension"], p["direction"]) for p in m["pairs"] if p["kind"] == "test"} == {
+        (dim, s) for dim in ("oac", "spc", "tmp", "flt", "pwr", "rep") for s in (1, -1)}
+    failures = {p["id"]: p["check"]["reasons"] for p in m["pairs"] if not p["check"]["passed"]}
+    assert failures == {}, failures
+    assert report.passed and check_stimuli(out).passed
