@@ -1,0 +1,82 @@
+"""The study app: forced-choice paired-clip trials for participants, a dashboard for researchers.
+
+`create_app` is the only way in: no module-level app or state, so tests and servers can run several
+apps (different studies or databases) in one process.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import secrets
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from flask import Flask
+
+from .config import ConfigError, StudyConfig, config_from
+from .db import DEFAULT_DB_URL, Database
+from .manifest import ManifestError, load_manifest
+
+__all__ = ["create_app", "ConfigError", "ManifestError", "StudyConfig"]
+
+MAX_CONTENT_LENGTH = 64 * 1024  # answers and forms are small; anything bigger is an attack or a bug
+
+
+def _env_flag(name: str) -> bool | None:
+    v = os.environ.get(name)
+    if v is None:
+        return None
+    return v.strip().lower() in ("1", "true", "yes", "on")
+
+
+def create_app(config: Mapping[str, Any] | str | Path | StudyConfig | None = None, *,
+               stimuli_dir: str | Path | None = None, db_url: str | None = None,
+               testing: bool = False) -> Flask:
+    """Build the app for one study.
+
+    `config`: the study config (a TOML path, a parsed mapping, a StudyConfig, or None for
+    $GESTURELAB_CONFIG or the defaults). The stimulus directory is `stimuli_dir`, else
+    $GESTURELAB_STIMULI, else the config's `stimuli`; the database is `db_url`, else
+    $GESTURELAB_DB, else SQLite `gesturelab.db` in the working folder. $GESTURELAB_SECRET_KEY signs
+    admin sessions (random per process if unset); $GESTURELAB_ALLOW_BOTS=1 enables the oracle the
+    simulated participants use.
+    """
+    from . import admin, api, clips, pages, runs, security
+
+    cfg = config_from(config)
+    bots = _env_flag("GESTURELAB_ALLOW_BOTS")
+    if bots is not None:
+        cfg = dataclasses.replace(cfg, allow_bots=bots)
+    stim = stimuli_dir or os.environ.get("GESTURELAB_STIMULI") or cfg.stimuli
+    if stim is None:
+        raise ConfigError(f"{cfg.source or 'config'}: no stimulus directory: set study.stimuli, "
+                          "pass --stimuli or set GESTURELAB_STIMULI")
+    manifest = load_manifest(stim)
+    url = db_url or os.environ.get("GESTURELAB_DB") or DEFAULT_DB_URL
+    db = Database(url)
+    study_id = runs.ensure_study(db, cfg.name)
+
+    app = Flask(__name__)
+    app.config.update(
+        SECRET_KEY=os.environ.get("GESTURELAB_SECRET_KEY") or secrets.token_hex(32),
+        MAX_CONTENT_LENGTH=MAX_CONTENT_LENGTH,
+        SESSION_COOKIE_HTTPONLY=True,
+        SESSION_COOKIE_SAMESITE="Strict",
+        TESTING=testing,
+        JSON_SORT_KEYS=False,
+    )
+    app.json.sort_keys = False  # type: ignore[attr-defined]
+    app.extensions["gesturelab"] = runs.State(cfg=cfg, manifest=manifest, db=db, study_id=study_id)
+    security.install(app)
+    app.register_blueprint(api.bp)
+    app.register_blueprint(clips.bp)
+    app.register_blueprint(pages.bp)
+    app.register_blueprint(admin.bp)
+
+    @app.get("/healthz")
+    def healthz() -> tuple[str, int, dict[str, str]]:
+        return "ok", 200, {"Content-Type": "text/plain"}
+
+    return app

@@ -1,0 +1,316 @@
+"""Benchmark of the study app under simulated participants (not a test; prints figures).
+
+Starts the production server (waitress, in a separate process, SQLite by default) on loopback,
+then for each concurrency level (default 50 and 200 participants at once):
+  - the same server's throughput and latency on a trivial endpoint (/healthz), as the baseline;
+  - participants doing the whole API flow (create, next, answer until done): answers per second
+    and p50/p95/p99 latency of the answer POST (and of GET next);
+  - a count of the stored rows against the answers the clients saw acknowledged: zero lost, zero
+    duplicated.
+Targets (issue 4): >= 300 answers/s and p95 < 100 ms at 200 concurrent participants on SQLite.
+
+    .venv/bin/python bench/app.py [--levels 50,200] [--threads 16] [--db URL]
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import http.client
+import json
+import multiprocessing
+import os
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import requests
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+DIMS = ("oac", "spc", "tmp", "flt", "pwr", "rep")
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def make_stimuli(root: Path, bases: int = 2) -> Path:
+    """A manifest with 12 test pairs per base (6 dimensions x 2 directions), 2 catch, 2 practice;
+    one tiny real clip file shared by content (the bench never downloads clips)."""
+    import imageio_ffmpeg
+    import numpy as np
+
+    (root / "clips").mkdir(parents=True, exist_ok=True)
+    clips, pairs = [], []
+    for b in range(bases):
+        ids = []
+        for k in range(13):
+            cid = f"b{b}_c{k}"
+            f = root / "clips" / f"{cid}.mp4"
+            gen = imageio_ffmpeg.write_frames(str(f), (64, 48), fps=25, codec="libx264", pix_fmt_out="yuv420p",
+                                              output_params=["-movflags", "+faststart"], ffmpeg_log_level="error")
+            gen.send(None)
+            for _ in range(5):
+                gen.send((np.full((48, 64, 3), (17 * k + 90 * b) % 256, np.uint8)).tobytes())
+            gen.close()
+            clips.append({"id": cid, "file": f"clips/{cid}.mp4", "sha256": hashlib.sha256(f.read_bytes()).hexdigest(),
+                          "duration_s": 0.2, "fps": 25, "width": 64, "height": 48, "base": f"b{b}",
+                          "expressivity": {}, "features": {}})
+            ids.append(cid)
+        for i, d in enumerate(DIMS):
+            for j, direction in enumerate((1, -1)):
+                pairs.append({"id": f"b{b}-{d}-{direction}", "base": f"b{b}", "kind": "test", "dimension": d,
+                              "direction": direction, "magnitude": 1.0, "clip_a": ids[0], "clip_b": ids[1 + 2 * i + j]})
+        pairs.append({"id": f"b{b}-catch", "base": f"b{b}", "kind": "catch", "dimension": None, "direction": 0,
+                      "magnitude": 0.0, "clip_a": ids[0], "clip_b": ids[0]})
+        pairs.append({"id": f"b{b}-practice", "base": f"b{b}", "kind": "practice", "dimension": "spc",
+                      "direction": 1, "magnitude": 1.0, "clip_a": ids[0], "clip_b": ids[3]})
+    (root / "manifest.json").write_text(json.dumps({"design": "bench", "clips": clips, "pairs": pairs}))
+    return root
+
+
+def pct(xs: list[float], q: float) -> float:
+    if not xs:
+        return float("nan")
+    xs = sorted(xs)
+    return xs[min(len(xs) - 1, int(round(q / 100 * (len(xs) - 1))))]
+
+
+class FastSession:
+    """A keep-alive HTTP/1.1 client on http.client with requests.Session's get/post shape.
+
+    requests costs several times more client CPU per call; on a 2-core machine that shares the
+    CPU with the server it would measure the client, not the app.
+    """
+
+    class _Resp:
+        def __init__(self, status: int, body: bytes, method: str, url: str) -> None:
+            self.status_code, self._body, self.url = status, body, url
+            self.request = type("R", (), {"method": method})()
+
+        def json(self) -> object:
+            return json.loads(self._body)
+
+        @property
+        def text(self) -> str:
+            return self._body.decode("utf-8", "replace")
+
+    def __init__(self, host: str, port: int) -> None:
+        self.host, self.port = host, port
+        self.conn = http.client.HTTPConnection(host, port, timeout=60)
+
+    def _do(self, method: str, url: str, body: bytes | None, headers: dict[str, str]) -> _Resp:
+        path = url.split(f"{self.port}", 1)[1]
+        for attempt in range(2):
+            try:
+                self.conn.request(method, path, body=body, headers=headers)
+                r = self.conn.getresponse()
+                return self._Resp(r.status, r.read(), method, url)
+            except (http.client.HTTPException, ConnectionError):
+                self.conn.close()
+                self.conn = http.client.HTTPConnection(self.host, self.port, timeout=60)
+                if attempt:
+                    raise
+        raise AssertionError("unreachable")
+
+    def get(self, url: str, headers: dict[str, str] | None = None, timeout: float = 60) -> _Resp:
+        return self._do("GET", url, None, headers or {})
+
+    def post(self, url: str, json: object = None, headers: dict[str, str] | None = None,  # noqa: A002
+             timeout: float = 60) -> _Resp:
+        h = dict(headers or {}, **{"Content-Type": "application/json"})
+        return self._do("POST", url, _json_dumps(json).encode(), h)
+
+
+def _json_dumps(o: object) -> str:
+    return json.dumps(o)
+
+
+def _health_worker(args: tuple[str, int, int, float]) -> list[float]:
+    host, port, threads, seconds = args
+    stop = time.perf_counter() + seconds
+    out: list[float] = []
+    lock = threading.Lock()
+
+    def loop() -> None:
+        s = FastSession(host, port)
+        mine = []
+        while time.perf_counter() < stop:
+            t = time.perf_counter()
+            r = s.get(f"http://{host}:{port}/healthz")
+            mine.append((time.perf_counter() - t) * 1000)
+            assert r.status_code == 200
+        with lock:
+            out.extend(mine)
+
+    ths = [threading.Thread(target=loop) for _ in range(threads)]
+    for th in ths:
+        th.start()
+    for th in ths:
+        th.join()
+    return out
+
+
+def _participant_worker(args: tuple[str, int, list[int], int, float]) -> list[dict]:
+    from study_app.bots import run_one
+
+    host, port, ids, seed, think = args
+    res: list[dict] = []
+    lock = threading.Lock()
+
+    def one(i: int) -> None:
+        r = run_one(f"http://{host}:{port}", i, seed, {}, session=FastSession(host, port), think_s=think)
+        with lock:
+            res.append(r)
+
+    ths = [threading.Thread(target=one, args=(i,)) for i in ids]
+    for th in ths:
+        th.start()
+    for th in ths:
+        th.join()
+    return res
+
+
+def run_level(pool: object, host: str, port: int, c: int, procs: int, seed: int, think: float
+              ) -> tuple[float, list[dict]]:
+    chunks = [list(range(k, c, procs)) for k in range(procs)]
+    t0 = time.perf_counter()
+    parts = pool.map(_participant_worker, [(host, port, ch, seed, think) for ch in chunks])  # type: ignore[attr-defined]
+    return time.perf_counter() - t0, [r for p in parts for r in p]
+
+
+def health_level(pool: object, host: str, port: int, c: int, procs: int, seconds: float) -> tuple[float, list[float]]:
+    t0 = time.perf_counter()
+    parts = pool.map(_health_worker, [(host, port, max(1, c // procs), seconds)] * procs)  # type: ignore[attr-defined]
+    lat = [x for p in parts for x in p]
+    return len(lat) / (time.perf_counter() - t0), lat
+
+
+def in_process(cfg: Path, stim: Path, db: str, n: int = 20) -> float:
+    """Answers/s of the app itself (Flask test client, one thread, no HTTP): the ceiling the
+    HTTP layer and the machine's scheduling leave room for."""
+    from study_app import create_app
+
+    app = create_app(str(cfg), stimuli_dir=stim, db_url=db)
+    c = app.test_client()
+    answers = 0
+    t0 = time.perf_counter()
+    for _ in range(n):
+        d = c.post("/api/v1/participants", json={"consent": True}).get_json()
+        h = {"Authorization": f"Bearer {d['token']}"}
+        while True:
+            nx = c.get(f"/api/v1/participants/{d['participant_id']}/next", headers=h).get_json()
+            if nx["done"]:
+                break
+            c.post(f"/api/v1/trials/{nx['trial']['trial_id']}/response",
+                   json={"dimension": None, "direction": None, "rt_ms": 900}, headers=h)
+            answers += 1
+    rate = answers / (time.perf_counter() - t0)
+    app.extensions["gesturelab"].db.dispose()
+    return rate
+
+
+def line(name: str, rate: float, unit: str, lat: list[float]) -> str:
+    return (f"  {name:<24}: {rate:7.0f} {unit:<6} p50 {pct(lat, 50):6.1f}  p95 {pct(lat, 95):6.1f}  "
+            f"p99 {pct(lat, 99):6.1f} ms")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--levels", default="50,200", help="concurrent participants, comma separated")
+    ap.add_argument("--threads", type=int, default=8, help="waitress threads (gesturelab serve's default)")
+    ap.add_argument("--workers", type=int, default=1, help="waitress processes (serve --workers)")
+    ap.add_argument("--client-procs", type=int, default=2, help="client processes")
+    ap.add_argument("--offered", type=float, default=330.0, help="answers/s the paced participants offer")
+    ap.add_argument("--db", default=None, help="database URL (default: a fresh SQLite file)")
+    ap.add_argument("--health-seconds", type=float, default=4.0)
+    args = ap.parse_args()
+    levels = [int(x) for x in args.levels.split(",")]
+    tmp = Path(tempfile.mkdtemp(prefix="gesturelab-bench-"))
+    stim = make_stimuli(tmp / "stimuli")
+    db = args.db or f"sqlite:///{tmp / 'bench.db'}"
+    cfg = tmp / "study.toml"
+    cfg.write_text('[study]\nname = "bench"\ntarget_participants = 1000000\npractice_trials = 1\n'
+                   "catch_trials = 2\nattention_trials = 1\n")
+    host, port = "127.0.0.1", free_port()
+    url = f"http://{host}:{port}"
+    code = ("import logging; logging.getLogger('waitress.queue').setLevel(logging.ERROR); "
+            "from study_app import create_app; from study_app.serve import run; "
+            f"run(create_app({str(cfg)!r}, stimuli_dir={str(stim)!r}, db_url={db!r}), {host!r}, {port}, {args.threads}, "
+            f"{args.workers})")
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    env.pop("GESTURELAB_ALLOW_BOTS", None)
+    server = subprocess.Popen([sys.executable, "-c", code], env=env)
+    ctx = multiprocessing.get_context("spawn")
+    try:
+        for _ in range(100):
+            try:
+                if requests.get(f"{url}/healthz", timeout=1).status_code == 200:
+                    break
+            except requests.ConnectionError:
+                time.sleep(0.1)
+        else:
+            raise SystemExit("server did not start")
+        print(f"gesturelab study app benchmark: waitress ({args.threads} threads x {args.workers} process(es)), "
+              f"{db.split(':')[0]}, {os.cpu_count()} CPUs shared with {args.client_procs} client processes")
+        load = os.getloadavg()[0]
+        print(f"load average before the run: {load:.1f} (other work on the machine competes for the CPUs)")
+        alone = in_process(cfg, stim, "sqlite:///" + str(tmp / "inproc.db"))
+        print(f"app alone, in process (no HTTP, 1 thread, SQLite): {alone:.0f} answers/s")
+        all_res: list[dict] = []
+        summary = []
+        with ctx.Pool(args.client_procs) as pool:
+            for seed, c in enumerate(levels, start=1):
+                hz_rate, hz_lat = health_level(pool, host, port, c, args.client_procs, args.health_seconds)
+                wall, res = run_level(pool, host, port, c, args.client_procs, 10 * seed, 0.0)
+                answers = sum(r["answers"] for r in res)
+                lat = [x for r in res for x in r["latencies_ms"]]
+                nxt = [x for r in res for x in r["next_ms"]]
+                think = c / args.offered
+                pwall, pres = run_level(pool, host, port, c, args.client_procs, 10 * seed + 1, think)
+                panswers = sum(r["answers"] for r in pres)
+                plat = [x for r in pres for x in r["latencies_ms"]]
+                pnxt = [x for r in pres for x in r["next_ms"]]
+                all_res += res + pres
+                print(f"\n{c} concurrent participants ({answers} + {panswers} answers):")
+                print(line("/healthz (closed loop)", hz_rate, "req/s", hz_lat))
+                print(line("answers, no think time", answers / wall, "/s", lat))
+                print(line("  GET next", 0, "", nxt).replace("      0       ", "              "))
+                print(line(f"answers, paced {think:.2f} s", panswers / pwall, "/s", plat))
+                print(line("  GET next", 0, "", pnxt).replace("      0       ", "              "))
+                print(f"  saturated API rate = {2 * answers / wall / hz_rate:.2f} x the /healthz rate "
+                      "(2 requests per answer)")
+                summary.append((c, answers / wall, panswers / pwall, pct(plat, 95), pct(lat, 95)))
+        from sqlalchemy import create_engine, text
+
+        eng = create_engine(db)
+        with eng.connect() as conn:
+            stored = conn.execute(text("select count(*) from responses")).scalar_one()
+            distinct = conn.execute(text("select count(distinct trial_id) from responses")).scalar_one()
+            per = dict(conn.execute(text("select participant_id, count(*) from responses group by participant_id")).all())
+        eng.dispose()
+        acked = sum(r["answers"] for r in all_res)
+        mismatched = sum(1 for r in all_res if per.get(r["participant_id"], 0) != r["answers"])
+        lost, dup = acked - distinct, stored - distinct
+        print(f"\nstored rows {stored}, distinct trials {distinct}, answers acknowledged {acked}, "
+              f"participants whose stored count differs {mismatched}")
+        print(f"lost {lost}, duplicated {dup}: {'OK' if lost == 0 and dup == 0 and mismatched == 0 else 'FAIL'}")
+        for c, sat, paced, p95, sat95 in summary:
+            ok = max(sat, paced) >= 300 and p95 < 100
+            print(f"target at {c}: >= 300 answers/s, p95 < 100 ms: capacity {sat:.0f}/s (p95 {sat95:.0f} ms "
+                  f"saturated), paced {paced:.0f}/s with p95 {p95:.1f} ms -> {'met' if ok else 'NOT met'}")
+    finally:
+        server.terminate()
+        server.wait(timeout=10)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,119 @@
+"""Simulated participants over HTTP: the whole API flow, answering right with a chosen probability.
+
+They need the expected answer of each trial, which the API never shows a participant: the server
+exposes it only when the study runs with allow_bots (study config or GESTURELAB_ALLOW_BOTS=1).
+Without it they answer at chance. Used by `gesturelab demo --simulate N` and bench/app.py.
+"""
+
+from __future__ import annotations
+
+import random
+import secrets
+import time
+from collections.abc import Mapping
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
+
+import requests
+
+DIMENSIONS = ("oac", "spc", "tmp", "flt", "pwr", "rep")
+
+
+class BotError(RuntimeError):
+    """The server answered a simulated participant with an unexpected status."""
+
+
+def _check(r: requests.Response, *ok: int) -> dict[str, Any]:
+    if r.status_code not in ok:
+        raise BotError(f"{r.request.method} {r.url}: HTTP {r.status_code}: {r.text[:300]}")
+    return r.json()
+
+
+def _choose(rng: random.Random, options: list[dict[str, Any]], expected: tuple[Any, Any] | None,
+            p: float) -> tuple[Any, Any]:
+    pairs = [(o["dimension"], o["direction"]) for o in options]
+    if expected is not None and expected in pairs and rng.random() < p:
+        return expected
+    others = [x for x in pairs if x != expected] or pairs
+    return rng.choice(others)
+
+
+def run_one(base_url: str, i: int, seed: int, accuracy: Mapping[str, float], session: Any = None,
+            think_s: float = 0.0) -> dict[str, Any]:
+    """One simulated participant from POST /participants to the completion code.
+
+    `session`: anything with requests.Session's get/post (the benchmark passes a leaner client);
+    `think_s`: mean pause before each answer (exponential), to offer a chosen load.
+    """
+    rng = random.Random(seed * 100_003 + i)
+    s = session or requests.Session()
+    base = base_url.rstrip("/")
+    latencies: list[float] = []
+    t0 = time.perf_counter()
+    ext = f"bot-{seed}-{i}-{secrets.token_hex(3)}"  # unique, so a rerun on the same database works
+    d = _check(s.post(f"{base}/api/v1/participants", json={"external_id": ext, "consent": True},
+                      timeout=60), 201)
+    pid, token = d["participant_id"], d["token"]
+    h = {"Authorization": f"Bearer {token}"}
+    answers = correct = 0
+    oracle_ok = True
+    code = None
+    next_ms: list[float] = []
+    while True:
+        ts = time.perf_counter()
+        nxt = _check(s.get(f"{base}/api/v1/participants/{pid}/next", headers=h, timeout=60), 200)
+        next_ms.append((time.perf_counter() - ts) * 1000.0)
+        if nxt["done"]:
+            code = nxt["completion_code"]
+            break
+        tr = nxt["trial"]
+        expected: tuple[Any, Any] | None = None
+        if oracle_ok:
+            o = s.get(f"{base}/api/v1/trials/{tr['trial_id']}/oracle", headers=h, timeout=60)
+            if o.status_code == 200:
+                oj = o.json()
+                expected = (oj["dimension"], oj["direction"])
+            else:
+                oracle_ok = False
+        kind = tr["kind"]
+        if kind == "attention":
+            p = accuracy.get("attention", 1.0)
+        elif kind == "catch":
+            p = accuracy.get("catch", 0.9)
+        else:
+            p = accuracy.get(expected[0], 0.7) if expected and expected[0] else 0.7
+        dim, direction = _choose(rng, tr["options"], expected, p)
+        body = {"dimension": dim, "direction": direction, "rt_ms": int(rng.lognormvariate(7.6, 0.4)),
+                "replays_a": 0, "replays_b": 0, "watch_coverage": 1.0, "blur_count": 0,
+                "screen_width": 1280, "screen_height": 800}
+        if think_s > 0:
+            time.sleep(rng.expovariate(1.0 / think_s))
+        ts = time.perf_counter()
+        r = s.post(f"{base}/api/v1/trials/{tr['trial_id']}/response", json=body, headers=h, timeout=60)
+        latencies.append((time.perf_counter() - ts) * 1000.0)
+        _check(r, 201)
+        answers += 1
+        correct += int(expected is not None and (dim, direction) == expected)
+    return {"participant_id": pid, "external_id": ext, "answers": answers, "correct": correct,
+            "completion_code": code, "latencies_ms": latencies, "next_ms": next_ms, "seconds": time.perf_counter() - t0,
+            "oracle": oracle_ok}
+
+
+def simulate(base_url: str, n: int, seed: int = 0, accuracy: Mapping[str, float] | None = None,
+             concurrency: int = 4) -> list[dict]:
+    """Run `n` simulated participants against a served study, `concurrency` at a time.
+
+    `accuracy` maps a dimension code (and optionally "catch", "attention") to the probability of
+    answering that trial correctly (default 0.7 for dimensions, 0.9 catch, 1.0 attention); a wrong
+    answer is a random other option. Returns one dict per participant (ids, answers, correct,
+    completion_code, latencies_ms of each answer POST).
+    """
+    acc = dict(accuracy or {})
+    for k, v in acc.items():
+        if k not in (*DIMENSIONS, "catch", "attention") or not 0 <= v <= 1:
+            raise ValueError(f"accuracy[{k!r}] = {v!r}: expected a dimension code, catch or attention, in [0, 1]")
+    if n < 0 or concurrency < 1:
+        raise ValueError("n must be >= 0 and concurrency >= 1")
+    with ThreadPoolExecutor(max_workers=concurrency) as pool:
+        futures = [pool.submit(run_one, base_url, i, seed, acc) for i in range(n)]
+        return [f.result() for f in futures]

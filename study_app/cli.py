@@ -1,0 +1,104 @@
+"""Click commands `serve`, `export` and `admin` (looked up lazily by gesturelab/cli.py)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import click
+
+from .config import ConfigError
+from .manifest import ManifestError
+
+
+def _fail(msg: str) -> None:
+    click.echo(f"error: {msg}", err=True)
+    sys.exit(2)
+
+
+@click.command()
+@click.option("--stimuli", "stimuli", type=click.Path(file_okay=False), help="Stimulus directory (with manifest.json).")
+@click.option("--config", "config", type=click.Path(dir_okay=False), help="Study config TOML.")
+@click.option("--db", "db", default=None, help="Database URL (default: sqlite:///gesturelab.db here).")
+@click.option("--host", default="127.0.0.1", show_default=True)
+@click.option("--port", default=5000, show_default=True, type=click.IntRange(1, 65535))
+@click.option("--threads", default=8, show_default=True, type=click.IntRange(1, 256))
+@click.option("--workers", default=1, show_default=True, type=click.IntRange(1, 64),
+              help="waitress processes sharing the port (one Python process uses one core).")
+@click.option("--dev", is_flag=True, help="Use Flask's development server (reloader off) instead of waitress.")
+def serve(stimuli: str | None, config: str | None, db: str | None, host: str, port: int, threads: int,
+          workers: int, dev: bool) -> None:
+    """Serve a study to participants (waitress, several threads)."""
+    from . import create_app
+    from .serve import run
+
+    try:
+        app = create_app(config, stimuli_dir=stimuli, db_url=db)
+    except (ConfigError, ManifestError) as e:
+        _fail(str(e))
+        return
+    except Exception as e:  # database URL problems and the like: one line, no traceback
+        _fail(f"cannot start: {type(e).__name__}: {str(e).splitlines()[0]}")
+        return
+    click.echo(f"participants: http://{host}:{port}/")
+    click.echo("  (Prolific study URL: ...?PROLIFIC_PID={{%PROLIFIC_PID%}}&STUDY_ID={{%STUDY_ID%}}"
+               "&SESSION_ID={{%SESSION_ID%}})")
+    click.echo(f"researchers:  http://{host}:{port}/admin/   (set a password: gesturelab admin set-password)")
+    if dev:
+        app.run(host=host, port=port, threaded=True, use_reloader=False)
+    else:
+        run(app, host=host, port=port, threads=threads, workers=workers)
+
+
+@click.command()
+@click.option("--db", "db", required=True, help="Database URL or SQLite file.")
+@click.option("-o", "--output", "output", required=True, type=click.Path(dir_okay=False), help="Output file.")
+@click.option("--format", "fmt", type=click.Choice(["csv", "json"]), default=None,
+              help="Default: from the output file's extension, else csv.")
+def export(db: str, output: str, fmt: str | None) -> None:
+    """Export the responses of a study database as CSV or JSON (one row per answered trial)."""
+    from .export import ExportError, write_export
+
+    fmt = fmt or ("json" if Path(output).suffix.lower() == ".json" else "csv")
+    try:
+        n = write_export(db, output, fmt)
+    except ExportError as e:
+        _fail(str(e))
+        return
+    except OSError as e:
+        _fail(f"{output}: cannot write: {e.strerror or e}")
+        return
+    click.echo(f"wrote {n} rows to {output}")
+
+
+@click.group()
+def admin() -> None:
+    """Researcher accounts."""
+
+
+@admin.command("set-password")
+@click.option("--db", "db", default=None, help="Database URL (default: $GESTURELAB_DB or sqlite:///gesturelab.db).")
+@click.option("--user", "user", default="admin", show_default=True)
+@click.option("--password-stdin", is_flag=True, help="Read the password from standard input (scripts).")
+def set_password_cmd(db: str | None, user: str, password_stdin: bool) -> None:
+    """Create a researcher account or change its password (stored hashed)."""
+    import os
+
+    from .admin import set_password
+    from .db import DEFAULT_DB_URL, Database
+
+    if password_stdin:
+        password = sys.stdin.readline().rstrip("\r\n")
+    else:
+        password = click.prompt("Password", hide_input=True, confirmation_prompt=True)
+    try:
+        database = Database(db or os.environ.get("GESTURELAB_DB") or DEFAULT_DB_URL)
+        set_password(database, user, password)
+    except ValueError as e:
+        _fail(str(e))
+        return
+    except Exception as e:
+        _fail(f"cannot open the database: {type(e).__name__}: {str(e).splitlines()[0]}")
+        return
+    database.dispose()
+    click.echo(f"password set for {user!r}")

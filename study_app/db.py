@@ -1,0 +1,246 @@
+"""Database engines and sessions: SQLite (WAL, foreign keys, busy timeout) or PostgreSQL by URL.
+
+SQLite write transactions start with BEGIN IMMEDIATE: with several server threads, a deferred
+transaction that reads and then writes can fail with "database is locked" when two upgrade at once;
+taking the write lock up front makes concurrent writers queue instead. Within one process they
+queue on a Python lock first: SQLite's own busy handler sleeps in growing steps (up to 100 ms), which
+under load costs far more than the transactions themselves (bench/app.py shows it). Other
+processes on the same file still wait through the busy timeout.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+import queue
+import threading
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager, nullcontext
+from pathlib import Path
+from typing import Any, TypeVar
+
+from sqlalchemy import Connection, Engine, create_engine, event, inspect, select, text
+from sqlalchemy.orm import Session, sessionmaker
+
+from .models import SCHEMA_VERSION, Base, SchemaVersion
+
+DEFAULT_DB_URL = "sqlite:///gesturelab.db"
+
+# version -> SQL statements that bring version-1 to version (additive only: new tables via
+# create_all, new nullable columns via ALTER TABLE ... ADD COLUMN).
+MIGRATIONS: dict[int, list[str]] = {}
+
+
+def normalise_url(url: str) -> str:
+    """Accept plain `postgresql://` and bare file paths as well as SQLAlchemy URLs."""
+    if url.startswith("postgresql://") or url.startswith("postgres://"):
+        return "postgresql+psycopg2://" + url.split("://", 1)[1]
+    if "://" not in url:
+        return f"sqlite:///{Path(url).resolve()}"
+    return url
+
+
+def make_engine(url: str) -> Engine:
+    url = normalise_url(url)
+    if url.startswith("sqlite"):
+        engine = create_engine(url, connect_args={"timeout": 30, "check_same_thread": False},
+                               pool_size=20, max_overflow=40)
+
+        @event.listens_for(engine, "connect")
+        def _pragmas(dbapi_conn, _record) -> None:  # type: ignore[no-untyped-def]
+            dbapi_conn.isolation_level = None  # we issue BEGIN ourselves (see module doc)
+            cur = dbapi_conn.cursor()
+            cur.execute("PRAGMA journal_mode=WAL")
+            cur.execute("PRAGMA foreign_keys=ON")
+            cur.execute("PRAGMA busy_timeout=30000")
+            cur.execute("PRAGMA synchronous=NORMAL")
+            cur.close()
+
+        @event.listens_for(engine, "begin")
+        def _begin(conn) -> None:  # type: ignore[no-untyped-def]
+            # Writers take the write lock up front; readers run in autocommit, each statement on
+            # its own WAL snapshot (an explicit BEGIN would cost as much as the query).
+            if conn.get_execution_options().get("sqlite_immediate", False):
+                conn.exec_driver_sql("BEGIN IMMEDIATE")
+
+        return engine
+    return create_engine(url, pool_size=20, max_overflow=40, pool_pre_ping=True)
+
+
+def init_schema(engine: Engine) -> int:
+    """Create missing tables and apply pending additive migrations; returns the schema version."""
+    Base.metadata.create_all(engine)
+    with Session(engine) as s, s.begin():
+        current = s.scalar(select(SchemaVersion.version).order_by(SchemaVersion.version.desc()).limit(1))
+        if current is None:
+            s.add(SchemaVersion(version=SCHEMA_VERSION))
+            return SCHEMA_VERSION
+        if current > SCHEMA_VERSION:
+            raise RuntimeError(f"database schema version {current} is newer than this software "
+                               f"({SCHEMA_VERSION}); upgrade gesturelab")
+        for v in range(current + 1, SCHEMA_VERSION + 1):
+            for stmt in MIGRATIONS.get(v, []):
+                s.execute(text(stmt))
+            s.add(SchemaVersion(version=v))
+    return SCHEMA_VERSION
+
+
+def table_names(engine: Engine) -> list[str]:
+    return sorted(inspect(engine).get_table_names())
+
+
+class _WriteLock:
+    """Serialises SQLite writers: a thread lock within the process, an flock across processes
+    (`gesturelab serve --workers N` forks), both of which wake the next writer at once."""
+
+    def __init__(self, url: str) -> None:
+        self._thread = threading.Lock()
+        path = url.split(":///", 1)[1] if ":///" in url else ""
+        self._path = f"{path}.writelock" if path and path != ":memory:" else None
+        self._fd: int | None = None
+        self._pid = 0
+
+    def __enter__(self) -> None:
+        self._thread.acquire()
+        if self._path is not None:
+            if self._fd is None or self._pid != os.getpid():  # a forked worker opens its own
+                self._fd = os.open(self._path, os.O_RDWR | os.O_CREAT, 0o600)
+                self._pid = os.getpid()
+            fcntl.flock(self._fd, fcntl.LOCK_EX)
+
+    def __exit__(self, *exc: object) -> None:
+        try:
+            if self._fd is not None:
+                fcntl.flock(self._fd, fcntl.LOCK_UN)
+        finally:
+            self._thread.release()
+
+
+T = TypeVar("T")
+
+
+class _Job:
+    __slots__ = ("fn", "done", "result", "error")
+
+    def __init__(self, fn: Callable[[Connection], Any]) -> None:
+        self.fn, self.done = fn, threading.Event()
+        self.result: Any = None
+        self.error: BaseException | None = None
+
+
+class _Batcher:
+    """One writer thread, group commit (see Database.run_write). Started lazily, per process."""
+
+    MAX_BATCH = 64
+
+    def __init__(self, db: Database) -> None:
+        self.db = db
+        self.q: queue.SimpleQueue[_Job | None] = queue.SimpleQueue()
+        self._thread: threading.Thread | None = None
+        self._pid = 0
+        self._start_lock = threading.Lock()
+
+    def _ensure(self) -> None:
+        if self._thread is None or self._pid != os.getpid() or not self._thread.is_alive():
+            with self._start_lock:
+                if self._thread is None or self._pid != os.getpid() or not self._thread.is_alive():
+                    self.q = queue.SimpleQueue()
+                    self._pid = os.getpid()
+                    self._thread = threading.Thread(target=self._loop, name="gesturelab-writer", daemon=True)
+                    self._thread.start()
+
+    def submit(self, fn: Callable[[Connection], T]) -> T:
+        self._ensure()
+        job = _Job(fn)
+        self.q.put(job)
+        job.done.wait()
+        if job.error is not None:
+            raise job.error
+        return job.result  # type: ignore[no-any-return]
+
+    def stop(self) -> None:
+        if self._thread is not None and self._thread.is_alive() and self._pid == os.getpid():
+            self.q.put(None)
+            self._thread.join(timeout=5)
+
+    def _loop(self) -> None:
+        while True:
+            first = self.q.get()
+            if first is None:
+                return
+            batch = [first]
+            while len(batch) < self.MAX_BATCH:
+                try:
+                    nxt = self.q.get_nowait()
+                except queue.Empty:
+                    break
+                if nxt is None:
+                    self.q.put(None)
+                    break
+                batch.append(nxt)
+            ok: list[_Job] = []
+            try:
+                with self.db.write_conn() as conn:
+                    for job in batch:
+                        try:
+                            with conn.begin_nested():
+                                job.result = job.fn(conn)
+                            ok.append(job)
+                        except BaseException as e:  # this job only: its savepoint rolled back
+                            job.error = e
+            except BaseException as e:  # the commit failed: nothing of the batch is stored
+                for job in ok:
+                    job.error = e
+            for job in batch:
+                job.done.set()
+
+
+class Database:
+    """An engine with a read session factory and a write session factory (immediate on SQLite)."""
+
+    def __init__(self, url: str) -> None:
+        self.url = normalise_url(url)
+        self.engine = make_engine(self.url)
+        self.version = init_schema(self.engine)
+        # Core connections for the hot paths (next trial, answer); write_engine begins IMMEDIATE.
+        self.write_engine = self.engine.execution_options(sqlite_immediate=True)
+        self._lock: _WriteLock | nullcontext[None] = (
+            _WriteLock(self.url) if self.url.startswith("sqlite") else nullcontext())
+        self._read: Callable[[], Session] = sessionmaker(self.engine, expire_on_commit=False)
+        self._write: Callable[[], Session] = sessionmaker(self.write_engine, expire_on_commit=False)
+        self._batcher: _Batcher | None = _Batcher(self) if self.url.startswith("sqlite") else None
+
+    @contextmanager
+    def reading(self) -> Iterator[Session]:
+        with self._read() as s:
+            yield s
+
+    @contextmanager
+    def writing(self) -> Iterator[Session]:
+        """A session whose transaction commits on success and rolls back on any error."""
+        with self._lock, self._write() as s, s.begin():
+            yield s
+
+    @contextmanager
+    def write_conn(self) -> Iterator[Connection]:
+        """A Core connection in a write transaction (commit on success, rollback on error)."""
+        with self._lock, self.write_engine.begin() as conn:
+            yield conn
+
+    def run_write(self, fn: Callable[[Connection], T]) -> T:
+        """Run `fn(conn)` in a write transaction and return its result once committed.
+
+        On SQLite the hot path goes through one writer thread that commits a batch of such
+        functions in one transaction (group commit; each in its own savepoint, so one failing
+        function rolls back alone): with many server threads this beats handing the write lock
+        from thread to thread. On PostgreSQL each runs in its own transaction.
+        """
+        if self._batcher is None:
+            with self.write_conn() as conn:
+                return fn(conn)
+        return self._batcher.submit(fn)
+
+    def dispose(self) -> None:
+        if self._batcher is not None:
+            self._batcher.stop()
+        self.engine.dispose()

@@ -1,0 +1,136 @@
+"""The stimulus set as the app sees it: manifest.json only (the app never imports stimuli/synthesis).
+
+Clips are looked up by id in the manifest; the file path is fixed here, at load time, and checked to
+stay inside the stimulus directory, so no path from a request ever reaches the file system.
+Participants see clips under an opaque key (a prefix of the clip's sha256), never the clip id,
+because ids of generated clips often spell out the condition ("beat_spc+1") and would leak answers.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from .config import DIMENSIONS
+
+
+class ManifestError(ValueError):
+    """A manifest.json that cannot be used; the message names the file and the entry."""
+
+
+@dataclass(frozen=True)
+class Clip:
+    id: str
+    path: Path
+    sha256: str
+    duration_s: float
+    width: int
+    height: int
+    base: str
+    expressivity: dict[str, float]
+    poster: Path | None = None
+
+    @property
+    def key(self) -> str:
+        return self.sha256[:32]
+
+
+@dataclass(frozen=True)
+class Pair:
+    id: str
+    base: str
+    kind: str
+    dimension: str | None
+    direction: int | None
+    magnitude: float | None
+    clip_a: str
+    clip_b: str
+
+
+@dataclass(frozen=True)
+class Manifest:
+    root: Path
+    clips: dict[str, Clip]
+    pairs: dict[str, Pair]
+
+    def by_key(self, key: str) -> Clip | None:
+        return self._keys.get(key)  # type: ignore[attr-defined]
+
+    def pairs_of(self, kind: str) -> list[Pair]:
+        return sorted((p for p in self.pairs.values() if p.kind == kind), key=lambda p: p.id)
+
+
+def load_manifest(stimuli_dir: str | Path) -> Manifest:
+    """Read DIR/manifest.json; pairs whose check failed are dropped (never served)."""
+    root = Path(stimuli_dir).resolve()
+    mpath = root / "manifest.json"
+    try:
+        data = json.loads(mpath.read_text(encoding="utf-8"))
+    except OSError as e:
+        raise ManifestError(f"{mpath}: cannot read: {e.strerror or e}") from None
+    except json.JSONDecodeError as e:
+        raise ManifestError(f"{mpath}:{e.lineno}: invalid JSON: {e.msg}") from None
+    if not isinstance(data, dict) or not isinstance(data.get("clips"), list) or not isinstance(data.get("pairs"), list):
+        raise ManifestError(f"{mpath}: expected an object with lists 'clips' and 'pairs'")
+    clips: dict[str, Clip] = {}
+    for i, c in enumerate(data["clips"]):
+        where = f"{mpath}: clips[{i}]"
+        try:
+            cid = str(c["id"])
+            rel = Path(str(c["file"]))
+            sha = str(c["sha256"]).lower()
+            poster_rel = Path(str(c["poster"])) if c.get("poster") else None
+            clip = Clip(cid, (root / rel).resolve(), sha, float(c["duration_s"]), int(c["width"]),
+                        int(c["height"]), str(c.get("base", "")),
+                        {k: float(v) for k, v in (c.get("expressivity") or {}).items()},
+                        None if poster_rel is None else (root / poster_rel).resolve())
+        except (KeyError, TypeError, ValueError) as e:
+            raise ManifestError(f"{where}: missing or malformed field ({e})") from None
+        if rel.is_absolute() or not clip.path.is_relative_to(root):
+            raise ManifestError(f"{where}: file {str(rel)!r} lies outside the stimulus directory")
+        if clip.poster is not None and (poster_rel.is_absolute() or not clip.poster.is_relative_to(root)):
+            raise ManifestError(f"{where}: poster {str(poster_rel)!r} lies outside the stimulus directory")
+        if len(sha) < 32 or any(ch not in "0123456789abcdef" for ch in sha):
+            raise ManifestError(f"{where}: sha256 {sha!r} is not a hex digest")
+        if cid in clips:
+            raise ManifestError(f"{where}: duplicate clip id {cid!r}")
+        clips[cid] = clip
+    pairs: dict[str, Pair] = {}
+    for i, p in enumerate(data["pairs"]):
+        where = f"{mpath}: pairs[{i}]"
+        try:
+            check = p.get("check")
+            if isinstance(check, dict) and check.get("passed") is False:
+                continue
+            kind = str(p["kind"])
+            dim = p.get("dimension")
+            direction = p.get("direction")
+            mag = p.get("magnitude")
+            pair = Pair(str(p["id"]), str(p.get("base", "")), kind, None if dim in (None, "") else str(dim),
+                        None if direction in (None, 0) else int(direction),
+                        None if mag is None else float(mag), str(p["clip_a"]), str(p["clip_b"]))
+        except (KeyError, TypeError, ValueError, AttributeError) as e:
+            raise ManifestError(f"{where}: missing or malformed field ({e})") from None
+        if kind not in ("test", "catch", "practice"):
+            raise ManifestError(f"{where}: kind {kind!r} is not test, catch or practice")
+        if kind != "catch" and (pair.dimension not in DIMENSIONS or pair.direction not in (1, -1)):
+            raise ManifestError(f"{where}: a {kind} pair needs a dimension code and direction +1/-1")
+        for role in (pair.clip_a, pair.clip_b):
+            if role not in clips:
+                raise ManifestError(f"{where}: clip {role!r} is not in the manifest's clips")
+        if pair.id in pairs:
+            raise ManifestError(f"{where}: duplicate pair id {pair.id!r}")
+        pairs[pair.id] = pair
+    m = Manifest(root, clips, pairs)
+    object.__setattr__(m, "_keys", {c.key: c for c in clips.values()})
+    return m
+
+
+def as_json_dict(m: Manifest) -> dict[str, Any]:
+    """A small summary for the dashboard."""
+    kinds: dict[str, int] = {}
+    for p in m.pairs.values():
+        kinds[p.kind] = kinds.get(p.kind, 0) + 1
+    return {"root": str(m.root), "clips": len(m.clips), "pairs": kinds}

@@ -1,0 +1,18 @@
+"""Participant pages: one HTML page whose steps (consent, demographics, instructions, practice,
+trials, questionnaire, code) are driven by static/study.js through the public API.
+
+The page itself holds no participant data; JavaScript keeps the participant id and token in
+localStorage so a reload or a browser crash resumes at the first unanswered trial.
+"""
+
+from __future__ import annotations
+
+from flask import Blueprint, current_app, render_template
+
+bp = Blueprint("pages", __name__)
+
+
+@bp.get("/")
+def landing():  # type: ignore[no-untyped-def]
+    st = current_app.extensions["gesturelab"]
+    return render_template("study.html", cfg=st.cfg, options=st.cfg.options)

@@ -1,0 +1,506 @@
+"""A participant's run: creation with a reserved design slot, next trial, answers, video failures.
+
+Every function takes the app `State` and works in its own database transaction, so each answer is
+committed before the next trial can be served, and a crash loses nothing that was acknowledged.
+Errors are raised as `ApiError` with the HTTP status the API returns.
+"""
+
+from __future__ import annotations
+
+import secrets
+from dataclasses import dataclass, field
+from datetime import datetime, timedelta
+from typing import Any
+
+from sqlalchemy import Connection, bindparam, func, insert, select, update
+from sqlalchemy.exc import IntegrityError
+from sqlalchemy.orm import Session
+
+from .assign import plan_trials
+from .config import StudyConfig
+from .db import Database
+from .manifest import Manifest
+from .models import Participant, Response, Study, Trial, utcnow
+from .security import ApiError, RateLimiter, hash_token, new_token
+
+
+@dataclass
+class State:
+    """Everything a request needs; lives in app.extensions["gesturelab"], never at module level."""
+
+    cfg: StudyConfig
+    manifest: Manifest
+    db: Database
+    study_id: int
+    login_limiter: RateLimiter = field(default_factory=lambda: RateLimiter(5, 300.0))
+
+    @property
+    def timeout(self) -> timedelta:
+        return timedelta(minutes=self.cfg.reservation_timeout_min)
+
+
+def ensure_study(db: Database, name: str) -> int:
+    with db.writing() as s:
+        sid = s.scalar(select(Study.id).where(Study.name == name))
+        if sid is None:
+            st = Study(name=name)
+            s.add(st)
+            s.flush()
+            sid = st.id
+        return int(sid)
+
+
+def is_paused(state: State) -> bool:
+    with state.db.reading() as s:
+        return bool(s.scalar(select(Study.paused).where(Study.id == state.study_id)))
+
+
+def set_paused(state: State, paused: bool) -> None:
+    with state.db.writing() as s:
+        s.execute(update(Study).where(Study.id == state.study_id).values(paused=paused))
+
+
+def expire_reservations(s: Session, state: State, now: datetime) -> int:
+    """Active runs not seen within the reservation timeout become abandoned and free their slot."""
+    res = s.execute(update(Participant)
+                    .where(Participant.study_id == state.study_id, Participant.status == "active",
+                           Participant.reserved_until < now)
+                    .values(status="abandoned", held_slot=None))
+    return int(res.rowcount or 0)
+
+
+def _clean(value: Any, name: str, limit: int = 128) -> str | None:
+    if value is None or value == "":
+        return None
+    if not isinstance(value, str) or len(value) > limit or any(ord(c) < 32 for c in value):
+        raise ApiError(400, "invalid_body", f"{name} must be a printable string of at most {limit} characters")
+    return value
+
+
+def create_participant(state: State, body: Any, bearer: str | None, user_agent: str | None
+                       ) -> tuple[int, dict[str, Any]]:
+    """POST /participants: (status, payload). Same external id again: resume (own token) or 409."""
+    if not isinstance(body, dict):
+        raise ApiError(400, "invalid_body", "expected a JSON object")
+    if body.get("consent") is not True:
+        raise ApiError(422, "consent_required", "consent must be true to take part")
+    ext = _clean(body.get("external_id"), "external_id")
+    study_ext = _clean(body.get("study_id"), "study_id")
+    session_ext = _clean(body.get("session_id"), "session_id")
+    now = utcnow()
+    for _attempt in range(20):
+        try:
+            with state.db.writing() as s:
+                if ext is not None:
+                    old = s.scalar(select(Participant).where(Participant.study_id == state.study_id,
+                                                             Participant.external_id == ext))
+                    if old is not None:
+                        if bearer and secrets.compare_digest(hash_token(bearer), old.token_hash):
+                            _touch(s, state, old, now)
+                            return 200, {"participant_id": old.id, "token": bearer, "resumed": True}
+                        raise ApiError(409, "already_started",
+                                       f"a run for external_id {ext!r} exists; continue it in the browser "
+                                       "where it was started (its token is required to resume)")
+                if s.scalar(select(Study.paused).where(Study.id == state.study_id)):
+                    raise ApiError(503, "paused", "the study is paused; please try again later")
+                expire_reservations(s, state, now)
+                held = set(s.scalars(select(Participant.held_slot).where(
+                    Participant.study_id == state.study_id, Participant.held_slot.is_not(None))))
+                if len(held) >= state.cfg.target_participants:
+                    raise ApiError(503, "study_full", "the study has all the participants it needs")
+                slot = next(i for i in range(len(held) + 1) if i not in held)
+                token = new_token()
+                seed = secrets.randbelow(2**31 - 1)
+                p = Participant(id=secrets.token_hex(8), study_id=state.study_id, external_id=ext,
+                                study_ext=study_ext, session_ext=session_ext,
+                                token_hash=hash_token(token), seed=seed, slot=slot, held_slot=slot,
+                                status="active", n_options=state.cfg.n_options, created_at=now,
+                                last_seen_at=now, reserved_until=now + state.timeout,
+                                user_agent=(user_agent or "")[:512] or None)
+                s.add(p)
+                s.flush()
+                for i, t in enumerate(plan_trials(state.cfg, state.manifest, slot, seed)):
+                    s.add(Trial(id=secrets.token_hex(10), participant_id=p.id, index=i, kind=t.kind,
+                                pair_id=t.pair_id, base=t.base, swapped=t.swapped,
+                                left_role=t.left_role, clip_a=t.clip_a, clip_b=t.clip_b,
+                                true_dimension=t.true_dimension, true_direction=t.true_direction,
+                                magnitude=t.magnitude, expected_dimension=t.expected_dimension,
+                                expected_direction=t.expected_direction))
+                return 201, {"participant_id": p.id, "token": token}
+        except IntegrityError:
+            continue  # another request took the slot or the external id first: look again
+    raise ApiError(503, "busy", "could not reserve a place in the design; please retry")
+
+
+def authenticate(state: State, s: Session, bearer: str | None) -> Participant:
+    if not bearer:
+        raise ApiError(401, "unauthorized", "send Authorization: Bearer <token>")
+    p = s.scalar(select(Participant).where(Participant.token_hash == hash_token(bearer),
+                                           Participant.study_id == state.study_id))
+    if p is None:
+        raise ApiError(401, "unauthorized", "unknown or revoked token")
+    return p
+
+
+def own(state: State, s: Session, bearer: str | None, participant_id: str) -> Participant:
+    p = authenticate(state, s, bearer)
+    if p.id != participant_id:
+        exists = s.get(Participant, participant_id) is not None
+        if exists:
+            raise ApiError(403, "forbidden", "this token belongs to another participant")
+        raise ApiError(404, "not_found", f"no participant {participant_id!r}")
+    return p
+
+
+def _touch(s: Session, state: State, p: Participant, now: datetime) -> None:
+    """Extend the reservation; an abandoned run that comes back re-takes its slot if still free."""
+    p.last_seen_at = now
+    p.reserved_until = now + state.timeout
+    if p.status == "abandoned":
+        taken = s.scalar(select(func.count()).select_from(Participant).where(
+            Participant.study_id == p.study_id, Participant.held_slot == p.slot))
+        p.status = "active"
+        p.held_slot = p.slot if not taken else None
+
+
+def _pending(s: Session, p: Participant) -> list[Trial]:
+    answered = select(Response.trial_id).where(Response.participant_id == p.id)
+    return list(s.scalars(select(Trial).where(Trial.participant_id == p.id, Trial.video_failed.is_(False),
+                                              Trial.id.not_in(answered)).order_by(Trial.index)))
+
+
+def clip_json(state: State, role: str, clip_id: str) -> dict[str, Any]:
+    c = state.manifest.clips[clip_id]
+    d: dict[str, Any] = {"role": role, "url": f"/clips/{c.key}.mp4", "duration_s": c.duration_s,
+                         "width": c.width, "height": c.height}
+    if c.poster is not None:
+        d["poster"] = f"/clips/{c.key}.png"
+    return d
+
+
+def trial_json(state: State, t: Any, position: int, total: int, n_practice: int) -> dict[str, Any]:
+    d: dict[str, Any] = {
+        "trial_id": t.id, "index": position, "total": total, "kind": t.kind,
+        "clips": [clip_json(state, "A", t.clip_a), clip_json(state, "B", t.clip_b)],
+        "options": [o.as_json() for o in state.cfg.options],
+        "left_role": t.left_role, "practice_total": n_practice,
+        "replay_limit": state.cfg.replay_limit, "must_watch": state.cfg.must_watch,
+    }
+    if t.kind == "attention":
+        label = state.cfg.label_of(t.expected_dimension, t.expected_direction)
+        d["attention"] = {"dimension": t.expected_dimension, "direction": t.expected_direction,
+                          "label": label,
+                          "text": f"Attention check: whatever you see, please answer \u201c{label}\u201d."}
+    return d
+
+
+_P = Participant.__table__
+_T = Trial.__table__
+_R = Response.__table__
+_AUTH = select(_P.c.id, _P.c.status, _P.c.slot, _P.c.held_slot, _P.c.study_id, _P.c.reserved_until).where(
+    _P.c.token_hash == bindparam("h"), _P.c.study_id == bindparam("sid"))
+# A participant's whole list with its answers, in one query: everything next/answer need.
+_LIST = (select(_T.c.id, _T.c.kind, _T.c.clip_a, _T.c.clip_b, _T.c.left_role, _T.c.true_dimension, _T.c.true_direction,
+                _T.c.expected_dimension, _T.c.expected_direction, _T.c.video_failed,
+                _R.c.trial_id.label("r_id"), _R.c.dimension.label("r_dim"), _R.c.direction.label("r_dir"))
+         .select_from(_T.outerjoin(_R, _R.c.trial_id == _T.c.id))
+         .where(_T.c.participant_id == bindparam("pid")).order_by(_T.c.index))
+
+
+def _auth_core(conn: Connection, state: State, bearer: str | None, participant_id: str | None = None) -> Any:
+    if not bearer:
+        raise ApiError(401, "unauthorized", "send Authorization: Bearer <token>")
+    p = conn.execute(_AUTH, {"h": hash_token(bearer), "sid": state.study_id}).first()
+    if p is None:
+        raise ApiError(401, "unauthorized", "unknown or revoked token")
+    if participant_id is not None and p.id != participant_id:
+        exists = conn.execute(select(_P.c.id).where(_P.c.id == participant_id)).first() is not None
+        if exists:
+            raise ApiError(403, "forbidden", "this token belongs to another participant")
+        raise ApiError(404, "not_found", f"no participant {participant_id!r}")
+    return p
+
+
+def _list_core(conn: Connection, pid: str) -> list[Any]:
+    """Rows with attribute access (id, kind, clips, truth, video_failed, r_id/r_dim/r_dir)."""
+    return list(conn.execute(_LIST, {"pid": pid}))
+
+
+def _stale(state: State, p: Any, now: datetime) -> bool:
+    """Reservations are extended at most every TOUCH_EVERY, so most reads stay reads."""
+    every = min(timedelta(seconds=60), state.timeout / 10)
+    return p.status == "abandoned" or p.reserved_until < now + state.timeout - every
+
+
+def _touch_core(conn: Connection, state: State, p: Any, now: datetime) -> None:
+    vals: dict[str, Any] = {"last_seen_at": now, "reserved_until": now + state.timeout}
+    if p.status == "abandoned":
+        taken = conn.execute(select(func.count()).select_from(_P).where(
+            _P.c.study_id == p.study_id, _P.c.held_slot == p.slot)).scalar()
+        vals["status"] = "active"
+        vals["held_slot"] = None if taken else p.slot
+    conn.execute(update(_P).where(_P.c.id == p.id).values(**vals))
+
+
+def _complete_core(conn: Connection, p: Any, now: datetime) -> None:
+    vals: dict[str, Any] = {"status": "completed", "completed_at": now}
+    if p.held_slot is None:
+        taken = conn.execute(select(func.count()).select_from(_P).where(
+            _P.c.study_id == p.study_id, _P.c.held_slot == p.slot)).scalar()
+        vals["held_slot"] = None if taken else p.slot
+    conn.execute(update(_P).where(_P.c.id == p.id).values(**vals))
+
+
+def next_trial(state: State, bearer: str | None, participant_id: str) -> dict[str, Any]:
+    """The first unanswered trial (read-only unless the reservation needs extending)."""
+    now = utcnow()
+    with state.db.engine.connect() as conn:
+        p = _auth_core(conn, state, bearer, participant_id)
+        trials = _list_core(conn, p.id)
+    if p.status == "returned":
+        raise ApiError(409, "returned", "this run was returned and cannot continue")
+    live = [t for t in trials if not t.video_failed]
+    pending = [t for t in live if t.r_id is None]
+    if not pending:
+        if p.status != "completed":
+            with state.db.write_conn() as conn:
+                _complete_core(conn, p, now)
+        return {"done": True, "completion_code": state.cfg.completion_code, "redirect_url": _redirect(state)}
+    if _stale(state, p, now):
+        with state.db.write_conn() as conn:
+            _touch_core(conn, state, p, now)
+    t = pending[0]
+    n_practice = sum(1 for x in live if x.kind == "practice")
+    d = trial_json(state, t, live.index(t), len(live), n_practice)
+    if len(pending) > 1:
+        nxt = pending[1]
+        d["prefetch"] = [clip_json(state, "A", nxt.clip_a)["url"], clip_json(state, "B", nxt.clip_b)["url"]]
+    return {"done": False, "trial": d}
+
+
+def _redirect(state: State) -> str | None:
+    url = state.cfg.redirect_url
+    return url.replace("{code}", state.cfg.completion_code) if url else None
+
+
+def _int(body: dict[str, Any], key: str, lo: int, hi: int, required: bool = False) -> int | None:
+    v = body.get(key)
+    if v is None:
+        if required:
+            raise ApiError(400, "invalid_body", f"{key} is required")
+        return None
+    if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+        raise ApiError(400, "invalid_body", f"{key} must be an integer in [{lo}, {hi}], got {v!r}")
+    return v
+
+
+def validate_answer(cfg: StudyConfig, body: Any) -> dict[str, Any]:
+    if not isinstance(body, dict):
+        raise ApiError(400, "invalid_body", "expected a JSON object")
+    dim, direction = body.get("dimension", "missing"), body.get("direction", "missing")
+    if dim == "missing" or direction == "missing":
+        raise ApiError(400, "invalid_body", "dimension and direction are required (null = no difference)")
+    if dim is None:
+        if direction is not None:
+            raise ApiError(400, "invalid_body", "direction must be null when dimension is null")
+        if not cfg.no_difference:
+            raise ApiError(422, "invalid_answer", "this study has no 'no difference' option")
+    else:
+        if dim not in cfg.dimensions:
+            raise ApiError(422, "invalid_answer", f"dimension {dim!r} is not one of {', '.join(cfg.dimensions)}")
+        if isinstance(direction, bool) or direction not in (1, -1):
+            raise ApiError(422, "invalid_answer", f"direction must be 1 or -1, got {direction!r}")
+    cov = body.get("watch_coverage")
+    if cov is not None and (isinstance(cov, bool) or not isinstance(cov, int | float) or not 0 <= cov <= 1):
+        raise ApiError(400, "invalid_body", f"watch_coverage must be a number in [0, 1], got {cov!r}")
+    out = {"dimension": dim, "direction": direction,
+           "rt_ms": _int(body, "rt_ms", 0, 3_600_000, required=True),
+           "replays_a": _int(body, "replays_a", 0, 1000) or 0,
+           "replays_b": _int(body, "replays_b", 0, 1000) or 0,
+           "watch_coverage": None if cov is None else float(cov),
+           "blur_count": _int(body, "blur_count", 0, 100_000) or 0,
+           "screen_width": _int(body, "screen_width", 1, 100_000),
+           "screen_height": _int(body, "screen_height", 1, 100_000)}
+    if max(out["replays_a"], out["replays_b"]) > cfg.replay_limit:
+        raise ApiError(422, "replay_limit", f"at most {cfg.replay_limit} replays are allowed")
+    if cfg.must_watch and out["watch_coverage"] is not None and out["watch_coverage"] < 0.95:
+        raise ApiError(422, "must_watch", "both clips must be watched to the end before answering")
+    return out
+
+
+def _expected(t: Any) -> tuple[str | None, int | None]:
+    if t.kind == "catch":
+        return None, None
+    if t.kind == "attention":
+        return t.expected_dimension, t.expected_direction
+    return t.true_dimension, t.true_direction
+
+
+def _own_trial(state: State, s: Session, p: Participant, trial_id: str) -> Trial:
+    t = s.get(Trial, trial_id)
+    if t is None or t.participant_id != p.id:
+        raise ApiError(404, "not_found", f"no trial {trial_id!r} for this participant")
+    return t
+
+
+def _same(r: Response, a: dict[str, Any]) -> bool:
+    return r.dimension == a["dimension"] and r.direction == a["direction"]
+
+
+_COUNT_ANSWERS = select(func.count()).select_from(_R).where(_R.c.participant_id == bindparam("pid"))
+
+
+def submit_response(state: State, bearer: str | None, trial_id: str, body: Any) -> tuple[int, dict[str, Any]]:
+    """Store an answer: idempotent for the same answer, 409 for a different one or out of order.
+
+    The checks read a snapshot outside the write lock; the write transaction itself only confirms
+    that the participant's answer count is still the snapshot's (else it starts again), inserts
+    and, on the last trial, completes the run. Keeping the locked section short is what lets many
+    server threads share one SQLite file (bench/app.py).
+    """
+    answer = validate_answer(state.cfg, body)
+    for _attempt in range(5):
+        now = utcnow()
+        with state.db.engine.connect() as conn:
+            p = _auth_core(conn, state, bearer)
+            trials = _list_core(conn, p.id)
+        if p.status == "returned":
+            raise ApiError(409, "returned", "this run was returned and cannot continue")
+        t = next((x for x in trials if x.id == trial_id), None)
+        if t is None:
+            raise ApiError(404, "not_found", f"no trial {trial_id!r} for this participant")
+        if t.r_id is not None:
+            if t.r_dim == answer["dimension"] and t.r_dir == answer["direction"]:
+                return 200, {"trial_id": trial_id, "stored": False, **_feedback(state, t, answer)}
+            raise ApiError(409, "already_answered", "this trial already has a different answer")
+        if t.video_failed:
+            raise ApiError(409, "trial_replaced", "this trial was reported as not playing and replaced")
+        pending = [x for x in trials if not x.video_failed and x.r_id is None]
+        if pending[0].id != t.id:
+            raise ApiError(409, "not_current", "answer the trials in order: this is not the current trial")
+        n_answered = sum(1 for x in trials if x.r_id is not None)
+        last = len(pending) == 1
+
+        def write(conn: Connection, p: Any = p, t: Any = t, now: datetime = now, last: bool = last,
+                  n_answered: int = n_answered) -> None:
+            if conn.execute(_COUNT_ANSWERS, {"pid": p.id}).scalar() != n_answered:
+                raise _Changed
+            conn.execute(insert(_R).values(trial_id=t.id, participant_id=p.id, answered_at=now,
+                                           video_failed=False, **answer))
+            if last:
+                _complete_core(conn, p, now)
+            elif _stale(state, p, now):
+                _touch_core(conn, state, p, now)
+
+        try:
+            state.db.run_write(write)
+        except _Changed:
+            continue  # another answer of this participant landed in between: look again
+        except IntegrityError:
+            continue  # the same trial was answered concurrently: the next pass compares
+        return 201, {"trial_id": trial_id, "stored": True, **_feedback(state, t, answer)}
+    raise ApiError(503, "busy", "the answer could not be stored; please retry")
+
+
+class _Changed(Exception):
+    """The participant's answers changed between the snapshot and the write."""
+
+
+def _feedback(state: State, t: Any, answer: dict[str, Any]) -> dict[str, Any]:
+    if t.kind != "practice" or not state.cfg.practice_feedback:
+        return {}
+    dim, direction = _expected(t)
+    ok = answer["dimension"] == dim and answer["direction"] == direction
+    return {"feedback": {"correct": ok, "expected": {"dimension": dim, "direction": direction,
+                                                     "label": state.cfg.label_of(dim, direction)}}}
+
+
+def report_video_failure(state: State, bearer: str | None, trial_id: str, body: Any) -> dict[str, Any]:
+    """Mark the trial failed (not the participant's fault) and append a replacement if allowed."""
+    detail = body.get("detail") if isinstance(body, dict) else None
+    if detail is not None and (not isinstance(detail, str) or len(detail) > 500):
+        raise ApiError(400, "invalid_body", "detail must be a string of at most 500 characters")
+    with state.db.writing() as s:
+        p = authenticate(state, s, bearer)
+        t = _own_trial(state, s, p, trial_id)
+        if t.video_failed:
+            rep = s.scalar(select(Trial.id).where(Trial.replaces == t.id))
+            return {"trial_id": t.id, "replaced": rep is not None, "stored": False}
+        if s.get(Response, trial_id) is not None:
+            raise ApiError(409, "already_answered", "this trial was already answered")
+        pending = _pending(s, p)
+        if not pending or pending[0].id != t.id:
+            raise ApiError(409, "not_current", "only the current trial can be reported")
+        _touch(s, state, p, utcnow())
+        t.video_failed = True
+        n_failed = s.scalar(select(func.count()).select_from(Trial).where(
+            Trial.participant_id == p.id, Trial.video_failed.is_(True))) or 0
+        replaced = n_failed <= state.cfg.max_video_failures
+        if replaced:
+            last = s.scalar(select(func.max(Trial.index)).where(Trial.participant_id == p.id)) or 0
+            s.add(Trial(id=secrets.token_hex(10), participant_id=p.id, index=last + 1, kind=t.kind,
+                        pair_id=t.pair_id, base=t.base, swapped=t.swapped, left_role=t.left_role,
+                        clip_a=t.clip_a, clip_b=t.clip_b, true_dimension=t.true_dimension,
+                        true_direction=t.true_direction, magnitude=t.magnitude,
+                        expected_dimension=t.expected_dimension,
+                        expected_direction=t.expected_direction, replaces=t.id))
+        return {"trial_id": t.id, "replaced": replaced, "stored": True}
+
+
+def oracle(state: State, bearer: str | None, trial_id: str) -> dict[str, Any]:
+    """The expected answer, for simulated participants only (study config allow_bots = true)."""
+    if not state.cfg.allow_bots:
+        raise ApiError(404, "not_found", "no such endpoint")
+    with state.db.reading() as s:
+        p = authenticate(state, s, bearer)
+        t = _own_trial(state, s, p, trial_id)
+        dim, direction = _expected(t)
+        return {"kind": t.kind, "dimension": dim, "direction": direction}
+
+
+DEMOGRAPHIC_KEYS = {"age": (int, 16, 120), "gender": (str, 0, 64), "handedness": (str, 0, 32),
+                    "native_language": (str, 0, 64), "device": (str, 0, 64),
+                    "screen_width": (int, 1, 100000), "screen_height": (int, 1, 100000)}
+QUESTIONNAIRE_KEYS = {"difficulty": (int, 1, 5), "videos_ok": (bool, 0, 1), "strategy": (str, 0, 2000),
+                      "comments": (str, 0, 2000)}
+
+
+def _validate_form(body: Any, spec: dict[str, tuple[type, int, int]]) -> dict[str, Any]:
+    if not isinstance(body, dict):
+        raise ApiError(400, "invalid_body", "expected a JSON object")
+    out: dict[str, Any] = {}
+    for k, v in body.items():
+        if k not in spec:
+            raise ApiError(400, "invalid_body", f"unknown field {k!r}; expected {', '.join(spec)}")
+        typ, lo, hi = spec[k]
+        if v is None or v == "":
+            continue
+        if typ is int and (isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi):
+            raise ApiError(422, "invalid_value", f"{k} must be an integer in [{lo}, {hi}]")
+        if typ is str and (not isinstance(v, str) or len(v) > hi):
+            raise ApiError(422, "invalid_value", f"{k} must be text of at most {hi} characters")
+        if typ is bool and not isinstance(v, bool):
+            raise ApiError(422, "invalid_value", f"{k} must be true or false")
+        out[k] = v
+    return out
+
+
+def save_form(state: State, bearer: str | None, participant_id: str, which: str, body: Any) -> dict[str, Any]:
+    data = _validate_form(body, DEMOGRAPHIC_KEYS if which == "demographics" else QUESTIONNAIRE_KEYS)
+    with state.db.writing() as s:
+        p = own(state, s, bearer, participant_id)
+        _touch(s, state, p, utcnow())
+        setattr(p, which, data)
+    return {"stored": True}
+
+
+def participant_status(state: State, bearer: str | None, participant_id: str) -> dict[str, Any]:
+    with state.db.reading() as s:
+        p = own(state, s, bearer, participant_id)
+        live = s.scalar(select(func.count()).select_from(Trial).where(
+            Trial.participant_id == p.id, Trial.video_failed.is_(False))) or 0
+        answered = s.scalar(select(func.count()).select_from(Response).where(
+            Response.participant_id == p.id)) or 0
+        return {"participant_id": p.id, "status": p.status, "answered": answered, "total": live,
+                "demographics_done": p.demographics is not None,
+                "questionnaire_done": p.questionnaire is not None}

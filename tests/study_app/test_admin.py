@@ -1,0 +1,178 @@
+"""Researcher side: set-password, login (CSRF, rate limit), dashboard, pause/resume, downloads."""
+
+from __future__ import annotations
+
+import importlib.util
+import re
+from pathlib import Path
+from typing import Any
+
+from click.testing import CliRunner
+
+from study_app.cli import admin as admin_cmd
+from study_app.cli import export as export_cmd
+from study_app.models import Admin
+
+PASSWORD = "correct horse battery"
+
+
+def csrf(client: Any, path: str = "/admin/login") -> str:
+    html = client.get(path).get_data(as_text=True)
+    m = re.search(r'name="csrf_token" value="([^"]+)"', html)
+    assert m, html[:500]
+    return m.group(1)
+
+
+def set_pw(db_url: str, password: str = PASSWORD, user: str = "admin") -> Any:
+    return CliRunner().invoke(admin_cmd, ["set-password", "--db", db_url, "--user", user, "--password-stdin"],
+                              input=password + "\n")
+
+
+def login(client: Any, password: str = PASSWORD) -> Any:
+    return client.post("/admin/login", data={"username": "admin", "password": password,
+                                             "csrf_token": csrf(client)})
+
+
+def test_set_password_stores_a_hash(app: Any, db_url: str) -> None:
+    r = set_pw(db_url)
+    assert r.exit_code == 0, r.output
+    with app.extensions["gesturelab"].db.reading() as s:
+        a = s.get(Admin, "admin")
+        assert a is not None and PASSWORD not in a.password_hash and a.password_hash.startswith(("scrypt:", "pbkdf2:"))
+    short = set_pw(db_url, "short")
+    assert short.exit_code == 2 and "at least 8" in short.output and "Traceback" not in short.output
+    # changing the password replaces the hash
+    assert set_pw(db_url, "another password").exit_code == 0
+    c = app.test_client()
+    assert login(c).status_code == 401
+    assert login(c, "another password").status_code == 302
+
+
+def test_login_flow_and_protection(app: Any, db_url: str) -> None:
+    set_pw(db_url)
+    c = app.test_client()
+    r = c.get("/admin/")
+    assert r.status_code == 302 and "/admin/login" in r.headers["Location"]
+    assert c.get("/admin/status.json").status_code == 401
+    assert c.get("/admin/export.csv").status_code == 302
+    # no CSRF token: refused even with the right password
+    r = c.post("/admin/login", data={"username": "admin", "password": PASSWORD})
+    assert r.status_code == 400
+    assert login(c, "wrong password").status_code == 401
+    r = login(c)
+    assert r.status_code == 302 and r.headers["Location"].endswith("/admin/")
+    page = c.get("/admin/")
+    assert page.status_code == 200 and b"dashboard" in page.data
+    assert c.get("/admin/status.json").get_json()["paused"] is False
+    # logging out needs the CSRF token too
+    assert c.post("/admin/logout").status_code == 400
+    assert c.post("/admin/logout", data={"csrf_token": csrf(c, "/admin/")}).status_code == 302
+    assert c.get("/admin/").status_code == 302
+
+
+def test_login_rate_limited(app: Any, db_url: str) -> None:
+    set_pw(db_url)
+    c = app.test_client()
+    codes = [login(c, f"guess {i}").status_code for i in range(5)]
+    assert codes == [401] * 5
+    r = login(c)  # even the right password is refused while blocked
+    assert r.status_code == 429 and b"Too many" in r.data
+
+
+def test_pause_resume_needs_login_and_csrf(app: Any, db_url: str) -> None:
+    set_pw(db_url)
+    c = app.test_client()
+    assert c.post("/admin/pause").status_code == 302  # not logged in: to the login page
+    login(c)
+    assert c.post("/admin/pause").status_code == 400   # no CSRF token
+    assert c.get("/api/v1/study").get_json()["paused"] is False
+    assert c.post("/admin/pause", data={"csrf_token": csrf(c, "/admin/")}).status_code == 302
+    assert c.get("/api/v1/study").get_json()["paused"] is True
+    assert c.post("/api/v1/participants", json={"consent": True}).status_code == 503
+    assert b"Resume the study" in c.get("/admin/").data
+    assert c.post("/admin/resume", data={"csrf_token": csrf(c, "/admin/")}).status_code == 302
+    assert c.post("/api/v1/participants", json={"consent": True}).status_code == 201
+
+
+def test_dashboard_counts_flags_and_downloads(app: Any, db_url: str, helpers: Any, tmp_path: Path) -> None:
+    set_pw(db_url)
+    c = app.test_client()
+    # participant 1: everything right, slowly; participant 2: fast, always "no difference"
+    for fast in (False, True):
+        pid, h = helpers.new_participant(c)
+        while True:
+            d = c.get(f"/api/v1/participants/{pid}/next", headers=h).get_json()
+            if d["done"]:
+                break
+            t = d["trial"]
+            dim, direction = (None, None) if fast else helpers.answer_of(app, t["trial_id"])
+            c.post(f"/api/v1/trials/{t['trial_id']}/response",
+                   json={"dimension": dim, "direction": direction, "rt_ms": 200 if fast else 2500}, headers=h)
+    helpers.new_participant(c)  # one active, nothing answered
+    login(c)
+    d = c.get("/admin/status.json").get_json()
+    assert d["by_status"] == {"active": 1, "completed": 2, "abandoned": 0, "returned": 0}
+    assert d["trials_answered"] == 34
+    rates = {r["dimension"]: r for r in d["rates"]}
+    # 12 test pairs, each dimension twice per participant: the careful one got 2/2, the fast one 0/2
+    assert all(rates[k]["n"] == 4 and rates[k]["correct"] == 2 for k in rates)
+    flags = sorted(d["flags"], key=lambda f: f["speeder_fraction"])
+    assert flags[0]["flags"] == [] and flags[0]["catch_accuracy"] == 1.0
+    assert "speeder" in flags[1]["flags"] and flags[1]["speeder_fraction"] == 1.0
+    if importlib.util.find_spec("analysis") and importlib.util.find_spec("analysis.recognition"):
+        # rates and exclusions come from the analysis package (same code as the report)
+        assert d["analysis_error"] is None and "analysis.recognition" in d["rates_source"]
+        assert all("ci_low" in r and "p_adjusted" in r for r in d["rates"])
+        excluded = {e["participant_id"] for e in d["excluded"]}
+        assert flags[1]["participant_id"] in excluded and flags[0]["participant_id"] not in excluded
+    html = c.get("/admin/").get_data(as_text=True)
+    assert "speeder" in html and "trials answered" in html
+    for fmt in ("csv", "json"):
+        dl = c.get(f"/admin/export.{fmt}")
+        assert dl.status_code == 200 and "attachment" in dl.headers["Content-Disposition"]
+        out = tmp_path / f"r.{fmt}"
+        assert CliRunner().invoke(export_cmd, ["--db", db_url, "-o", str(out), "--format", fmt]).exit_code == 0
+        assert dl.data == out.read_bytes()
+    assert c.get("/admin/export.xml").status_code == 404
+
+
+def test_left_right_streak_flag(make_app: Any, db_url: str, helpers: Any) -> None:
+    app = make_app(streak_flag=4, catch_trials=0, attention_trials=0, practice_trials=0)
+    set_pw(db_url)
+    c = app.test_client()
+    pid, h = helpers.new_participant(c)
+    while True:
+        d = c.get(f"/api/v1/participants/{pid}/next", headers=h).get_json()
+        if d["done"]:
+            break
+        t = d["trial"]
+        # always "the clip on the left moves more": B more (+1) when B is on the left, else -1
+        direction = 1 if t["left_role"] == "B" else -1
+        c.post(f"/api/v1/trials/{t['trial_id']}/response", json={"dimension": "spc", "direction": direction,
+                                                                   "rt_ms": 3000}, headers=h)
+    login(c)
+    f = c.get("/admin/status.json").get_json()["flags"][0]
+    assert f["longest_side_streak"] == 12 and any("same side 12" in x for x in f["flags"])
+
+
+def test_mark_returned_frees_the_slot(make_app: Any, db_url: str, helpers: Any) -> None:
+    app = make_app(target_participants=1)
+    set_pw(db_url)
+    c = app.test_client()
+    pid, h = helpers.new_participant(c)
+    c.post(f"/api/v1/trials/{c.get(f'/api/v1/participants/{pid}/next', headers=h).get_json()['trial']['trial_id']}"
+           "/response", json={"dimension": None, "direction": None, "rt_ms": 900}, headers=h)
+    assert c.post("/api/v1/participants", json={"consent": True}).status_code == 503  # full
+    login(c)
+    assert c.post(f"/admin/participants/{pid}/returned").status_code == 400  # CSRF
+    assert c.post(f"/admin/participants/{pid}/returned", data={"csrf_token": csrf(c, "/admin/")}).status_code == 302
+    assert c.post("/admin/participants/nobody/returned", data={"csrf_token": csrf(c, "/admin/")}).status_code == 404
+    assert c.get(f"/api/v1/participants/{pid}/next", headers=h).status_code == 409
+    with app.extensions["gesturelab"].db.reading() as s:
+        from study_app.models import Trial
+        later = s.query(Trial).filter_by(participant_id=pid, index=1).one().id
+    r = c.post(f"/api/v1/trials/{later}/response", json={"dimension": None, "direction": None, "rt_ms": 9}, headers=h)
+    assert r.status_code == 409 and r.get_json()["error"] == "returned"
+    assert c.post("/api/v1/participants", json={"consent": True}).status_code == 201  # the place is free
+    rows = [r for r in c.get("/admin/status.json").get_json()["flags"] if r["participant_id"] == pid]
+    assert rows[0]["status"] == "returned"

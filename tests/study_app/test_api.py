@@ -1,0 +1,253 @@
+"""Every API endpoint and its error cases, through the Flask test client, on SQLite and PostgreSQL."""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+def first_trial(client: Any, pid: str, h: dict[str, str]) -> dict[str, Any]:
+    r = client.get(f"/api/v1/participants/{pid}/next", headers=h)
+    assert r.status_code == 200
+    return r.get_json()["trial"]
+
+
+def test_create_participant_contract(client: Any) -> None:
+    r = client.post("/api/v1/participants", json={"external_id": "PID-1", "consent": True})
+    assert r.status_code == 201
+    d = r.get_json()
+    assert set(d) == {"participant_id", "token"} and len(d["token"]) >= 40
+    r2 = client.post("/api/v1/participants", json={"consent": True})
+    assert r2.status_code == 201 and r2.get_json()["token"] != d["token"]
+
+
+def test_create_participant_errors(client: Any) -> None:
+    assert client.post("/api/v1/participants", json={"external_id": "x"}).status_code == 422
+    assert client.post("/api/v1/participants", json={"consent": False}).status_code == 422
+    r = client.post("/api/v1/participants", data="{not json", content_type="application/json")
+    assert r.status_code == 400 and r.get_json()["error"] == "malformed_json"
+    r = client.post("/api/v1/participants", json=[1, 2])
+    assert r.status_code == 400 and set(r.get_json()) == {"error", "detail"}
+    assert client.post("/api/v1/participants", json={"consent": True, "external_id": 5}).status_code == 400
+    assert client.post("/api/v1/participants", json={"consent": True, "external_id": "x" * 200}).status_code == 400
+    r = client.post("/api/v1/participants", data="consent=true", content_type="application/x-www-form-urlencoded")
+    assert r.status_code == 415
+    r = client.post("/api/v1/participants", data=b"{" + b" " * 70000 + b"}", content_type="application/json")
+    assert r.status_code == 413 and r.get_json()["error"]
+
+
+def test_same_external_id_resumes_with_token_else_409(client: Any, helpers: Any) -> None:
+    r = client.post("/api/v1/participants", json={"external_id": "PROLIFIC-A", "consent": True})
+    pid, tok = r.get_json()["participant_id"], r.get_json()["token"]
+    again = client.post("/api/v1/participants", json={"external_id": "PROLIFIC-A", "consent": True})
+    assert again.status_code == 409 and again.get_json()["error"] == "already_started"
+    resumed = client.post("/api/v1/participants", json={"external_id": "PROLIFIC-A", "consent": True},
+                          headers={"Authorization": f"Bearer {tok}"})
+    assert resumed.status_code == 200 and resumed.get_json()["participant_id"] == pid
+    other_pid, other_h = helpers.new_participant(client, "PROLIFIC-B")
+    stolen = client.post("/api/v1/participants", json={"external_id": "PROLIFIC-A", "consent": True},
+                         headers=other_h)
+    assert stolen.status_code == 409
+
+
+def test_next_contract_and_auth(client: Any, app: Any, helpers: Any) -> None:
+    pid, h = helpers.new_participant(client)
+    t = first_trial(client, pid, h)
+    assert set(t) >= {"trial_id", "index", "total", "kind", "clips", "options"}
+    assert t["index"] == 0 and t["total"] == 17 and t["kind"] == "practice"
+    assert [c["role"] for c in t["clips"]] == ["A", "B"]
+    assert all(c["url"].startswith("/clips/") for c in t["clips"])
+    assert len(t["options"]) == 13
+    # the clip id (which spells the condition) never appears in what the participant sees
+    text = str(t)
+    assert "beat_" not in text and "spc_hi" not in text
+    assert client.get(f"/api/v1/participants/{pid}/next").status_code == 401
+    r = client.get(f"/api/v1/participants/{pid}/next", headers={"Authorization": "Bearer nope"})
+    assert r.status_code == 401 and r.get_json()["error"] == "unauthorized"
+    r = client.get(f"/api/v1/participants/{pid}/next", headers={"Authorization": "Basic abc"})
+    assert r.status_code == 401
+    other, oh = helpers.new_participant(client)
+    assert client.get(f"/api/v1/participants/{pid}/next", headers=oh).status_code == 403
+    assert client.get("/api/v1/participants/doesnotexist/next", headers=h).status_code == 404
+
+
+def test_response_contract_idempotent_and_conflict(client: Any, app: Any, helpers: Any) -> None:
+    pid, h = helpers.new_participant(client)
+    t = first_trial(client, pid, h)
+    dim, direction = helpers.answer_of(app, t["trial_id"])
+    url = f"/api/v1/trials/{t['trial_id']}/response"
+    r = client.post(url, json={"dimension": dim, "direction": direction, "rt_ms": 1500}, headers=h)
+    assert r.status_code == 201
+    assert r.get_json()["feedback"]["correct"] is True  # practice trial: feedback
+    r = client.post(url, json={"dimension": dim, "direction": direction, "rt_ms": 9999}, headers=h)
+    assert r.status_code == 200 and r.get_json()["stored"] is False
+    r = client.post(url, json={"dimension": dim, "direction": -direction, "rt_ms": 1500}, headers=h)
+    assert r.status_code == 409 and r.get_json()["error"] == "already_answered"
+    from study_app.models import Response
+    with app.extensions["gesturelab"].db.reading() as s:
+        rows = s.query(Response).filter_by(trial_id=t["trial_id"]).all()
+        assert len(rows) == 1 and rows[0].rt_ms == 1500  # the retry changed nothing
+    nxt = first_trial(client, pid, h)
+    assert nxt["trial_id"] != t["trial_id"] and nxt["index"] == 1
+
+
+def test_response_validation_errors(client: Any, app: Any, helpers: Any) -> None:
+    pid, h = helpers.new_participant(client)
+    t = first_trial(client, pid, h)
+    url = f"/api/v1/trials/{t['trial_id']}/response"
+    cases = [
+        ({"dimension": "spc", "direction": 1}, 400),                  # rt_ms missing
+        ({"dimension": "spc", "rt_ms": 5}, 400),                      # direction missing
+        ({"dimension": "xyz", "direction": 1, "rt_ms": 5}, 422),
+        ({"dimension": "spc", "direction": 2, "rt_ms": 5}, 422),
+        ({"dimension": "spc", "direction": True, "rt_ms": 5}, 422),
+        ({"dimension": None, "direction": 1, "rt_ms": 5}, 400),
+        ({"dimension": "spc", "direction": 1, "rt_ms": -1}, 400),
+        ({"dimension": "spc", "direction": 1, "rt_ms": "fast"}, 400),
+        ({"dimension": "spc", "direction": 1, "rt_ms": 5, "replays_a": 3}, 422),   # limit 2
+        ({"dimension": "spc", "direction": 1, "rt_ms": 5, "watch_coverage": 0.5}, 422),  # must watch
+        ({"dimension": "spc", "direction": 1, "rt_ms": 5, "watch_coverage": 7}, 400),
+    ]
+    for body, code in cases:
+        r = client.post(url, json=body, headers=h)
+        assert r.status_code == code, (body, r.get_json())
+        assert set(r.get_json()) == {"error", "detail"}
+    assert client.post(url, data="[", content_type="application/json", headers=h).status_code == 400
+    assert client.post(url, json={"dimension": None, "direction": None, "rt_ms": 5}).status_code == 401
+    assert client.post("/api/v1/trials/nope/response", json={"dimension": None, "direction": None, "rt_ms": 5},
+                       headers=h).status_code == 404
+    # another participant's trial is not found for me
+    other, oh = helpers.new_participant(client)
+    r = client.post(url, json={"dimension": None, "direction": None, "rt_ms": 5}, headers=oh)
+    assert r.status_code == 404
+    # nothing of the rejected requests was stored
+    from study_app.models import Response
+    with app.extensions["gesturelab"].db.reading() as s:
+        assert s.query(Response).count() == 0
+
+
+def test_no_difference_rejected_when_not_offered(make_app: Any, helpers: Any) -> None:
+    app = make_app(no_difference=False, catch_trials=0)
+    client = app.test_client()
+    pid, h = helpers.new_participant(client)
+    t = first_trial(client, pid, h)
+    assert len(t["options"]) == 12
+    r = client.post(f"/api/v1/trials/{t['trial_id']}/response", json={"dimension": None, "direction": None,
+                                                                       "rt_ms": 5}, headers=h)
+    assert r.status_code == 422
+
+
+def test_out_of_order_answer_is_409(client: Any, app: Any, helpers: Any) -> None:
+    pid, h = helpers.new_participant(client)
+    from study_app.models import Trial
+    with app.extensions["gesturelab"].db.reading() as s:
+        later = s.query(Trial).filter_by(participant_id=pid, index=3).one()
+    r = client.post(f"/api/v1/trials/{later.id}/response", json={"dimension": None, "direction": None,
+                                                                  "rt_ms": 5}, headers=h)
+    assert r.status_code == 409 and r.get_json()["error"] == "not_current"
+
+
+def test_participant_status_and_forms(client: Any, app: Any, helpers: Any) -> None:
+    pid, h = helpers.new_participant(client)
+    r = client.get(f"/api/v1/participants/{pid}", headers=h)
+    assert r.status_code == 200 and r.get_json()["demographics_done"] is False
+    r = client.post(f"/api/v1/participants/{pid}/demographics", json={"age": 33, "gender": "female"}, headers=h)
+    assert r.status_code == 200
+    assert client.post(f"/api/v1/participants/{pid}/demographics", json={"age": 7}, headers=h).status_code == 422
+    assert client.post(f"/api/v1/participants/{pid}/demographics", json={"shoe": 42}, headers=h).status_code == 400
+    assert client.post(f"/api/v1/participants/{pid}/questionnaire", json={"difficulty": 9}, headers=h).status_code == 422
+    assert client.post(f"/api/v1/participants/{pid}/questionnaire", json={"difficulty": 2, "videos_ok": True},
+                       headers=h).status_code == 200
+    assert client.post(f"/api/v1/participants/{pid}/questionnaire", json={}).status_code == 401
+    d = client.get(f"/api/v1/participants/{pid}", headers=h).get_json()
+    assert d["demographics_done"] and d["questionnaire_done"] and d["status"] == "active"
+    from study_app.models import Participant
+    with app.extensions["gesturelab"].db.reading() as s:
+        assert s.get(Participant, pid).demographics == {"age": 33, "gender": "female"}
+    other, oh = helpers.new_participant(client)
+    assert client.get(f"/api/v1/participants/{pid}", headers=oh).status_code == 403
+
+
+def test_video_failure_replacement(client: Any, app: Any, helpers: Any) -> None:
+    pid, h = helpers.new_participant(client)
+    t = first_trial(client, pid, h)
+    total = t["total"]
+    r = client.post(f"/api/v1/trials/{t['trial_id']}/video-failed", json={"detail": "black screen"}, headers=h)
+    assert r.status_code == 200 and r.get_json()["replaced"] is True
+    again = client.post(f"/api/v1/trials/{t['trial_id']}/video-failed", json={}, headers=h)
+    assert again.status_code == 200 and again.get_json()["stored"] is False
+    nxt = first_trial(client, pid, h)
+    assert nxt["trial_id"] != t["trial_id"] and nxt["total"] == total  # the list keeps its length
+    r = client.post(f"/api/v1/trials/{t['trial_id']}/response", json={"dimension": None, "direction": None,
+                                                                       "rt_ms": 5}, headers=h)
+    assert r.status_code == 409 and r.get_json()["error"] == "trial_replaced"
+    assert client.post(f"/api/v1/trials/{t['trial_id']}/video-failed", json={"detail": 5},
+                       headers=h).status_code == 400
+    from study_app.models import Trial
+    with app.extensions["gesturelab"].db.reading() as s:
+        rep = s.query(Trial).filter_by(replaces=t["trial_id"]).one()
+        assert rep.pair_id == s.get(Trial, t["trial_id"]).pair_id and rep.index == total
+
+
+def test_video_failures_limited(make_app: Any, helpers: Any) -> None:
+    app = make_app(max_video_failures=1)
+    client = app.test_client()
+    pid, h = helpers.new_participant(client)
+    t1 = first_trial(client, pid, h)
+    assert client.post(f"/api/v1/trials/{t1['trial_id']}/video-failed", json={}, headers=h).get_json()["replaced"]
+    t2 = first_trial(client, pid, h)
+    r = client.post(f"/api/v1/trials/{t2['trial_id']}/video-failed", json={}, headers=h).get_json()
+    assert r["replaced"] is False
+    assert first_trial(client, pid, h)["total"] == t1["total"] - 1
+
+
+def test_oracle_only_with_allow_bots(make_app: Any, helpers: Any) -> None:
+    app = make_app(allow_bots=False)
+    client = app.test_client()
+    pid, h = helpers.new_participant(client)
+    t = first_trial(client, pid, h)
+    assert client.get(f"/api/v1/trials/{t['trial_id']}/oracle", headers=h).status_code == 404
+
+
+def test_study_description_and_health(client: Any) -> None:
+    d = client.get("/api/v1/study").get_json()
+    assert d["title"] == "Test study" and len(d["options"]) == 13
+    assert set(d["examples"]) == {"oac", "spc", "tmp", "flt", "pwr", "rep"}
+    assert all(len(e["clips"]) == 2 for e in d["examples"].values())
+    r = client.get("/healthz")
+    assert r.status_code == 200 and r.data == b"ok"
+
+
+def test_unknown_api_route_and_method_are_json(client: Any) -> None:
+    r = client.get("/api/v1/nothing")
+    assert r.status_code == 404 and set(r.get_json()) == {"error", "detail"}
+    r = client.delete("/api/v1/participants")
+    assert r.status_code == 405 and r.get_json()["error"]
+
+
+def test_security_headers(client: Any) -> None:
+    for path in ("/", "/api/v1/study", "/admin/login"):
+        r = client.get(path)
+        assert "frame-ancestors 'none'" in r.headers["Content-Security-Policy"]
+        assert "script-src 'self'" in r.headers["Content-Security-Policy"]
+        assert r.headers["X-Frame-Options"] == "DENY"
+        assert r.headers["X-Content-Type-Options"] == "nosniff"
+        assert r.headers["Referrer-Policy"] == "no-referrer"
+    assert client.get("/api/v1/study").headers["Cache-Control"] == "no-store"
+
+
+def test_paused_study_refuses_new_participants_but_lets_runs_finish(client: Any, app: Any, helpers: Any) -> None:
+    from study_app import runs
+    pid, h = helpers.new_participant(client)
+    runs.set_paused(app.extensions["gesturelab"], True)
+    r = client.post("/api/v1/participants", json={"consent": True})
+    assert r.status_code == 503 and r.get_json()["error"] == "paused"
+    assert client.get(f"/api/v1/participants/{pid}/next", headers=h).status_code == 200
+    assert client.get("/api/v1/study").get_json()["paused"] is True
+
+
+def test_full_study_refuses(make_app: Any, helpers: Any) -> None:
+    client = make_app(target_participants=2).test_client()
+    helpers.new_participant(client)
+    helpers.new_participant(client)
+    r = client.post("/api/v1/participants", json={"consent": True})
+    assert r.status_code == 503 and r.get_json()["error"] == "study_full"

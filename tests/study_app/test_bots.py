@@ -1,0 +1,161 @@
+"""Simulated participants over HTTP against the production server: whole flow, accuracy honoured."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pytest
+
+from study_app.bots import simulate
+from study_app.export import export_rows
+
+
+def test_bots_complete_and_answer_with_the_given_accuracy(served: Any, db_url: str) -> None:
+    srv = served()
+    acc = {"spc": 1.0, "tmp": 0.0, "catch": 1.0}
+    res = simulate(srv.url, n=6, seed=7, accuracy=acc, concurrency=3)
+    assert len(res) == 6 and all(r["completion_code"] == "DONE123" and r["oracle"] for r in res)
+    rows = export_rows(db_url)
+    assert len(rows) == sum(r["answers"] for r in res) == 6 * 17
+    assert len({r["trial_id"] for r in rows}) == len(rows)  # nothing duplicated
+    assert sum(r["correct"] for r in rows) == sum(r["correct"] for r in res)
+    tests = [r for r in rows if r["kind"] in ("test", "practice")]
+    assert all(r["correct"] == 1 for r in tests if r["true_dimension"] == "spc")
+    assert all(r["correct"] == 0 for r in tests if r["true_dimension"] == "tmp")
+    assert all(r["correct"] == 1 for r in rows if r["kind"] in ("catch", "attention"))
+    assert {r["participant_status"] for r in rows} == {"completed"}
+    assert all(len(r["latencies_ms"]) == r["answers"] for r in res)
+
+
+def test_bots_without_the_oracle_still_finish(served: Any, db_url: str) -> None:
+    srv = served(allow_bots=False, trials_per_participant=3)
+    res = simulate(srv.url, n=2, seed=1)
+    assert all(r["completion_code"] == "DONE123" and not r["oracle"] for r in res)
+
+
+def test_bad_arguments() -> None:
+    with pytest.raises(ValueError, match="accuracy"):
+        simulate("http://127.0.0.1:9", 1, accuracy={"speed": 0.5})
+    with pytest.raises(ValueError, match="accuracy"):
+        simulate("http://127.0.0.1:9", 1, accuracy={"spc": 1.5})
+
+
+@pytest.mark.slow
+def test_gesturelab_serve_with_two_workers(stimuli_dir: Any, db_url: str, tmp_path: Any) -> None:
+    """The real command, two forked waitress processes on one port, bots through it: nothing lost."""
+    import os
+    import signal
+    import socket
+    import subprocess
+    import sys
+    import time
+
+    import requests
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    env = dict(os.environ, GESTURELAB_ALLOW_BOTS="1")
+    proc = subprocess.Popen([sys.executable, "-m", "gesturelab.cli", "serve", "--stimuli", str(stimuli_dir),
+                             "--db", db_url, "--port", str(port), "--threads", "3", "--workers", "2"],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, cwd=tmp_path)
+    try:
+        for _ in range(100):
+            try:
+                if requests.get(f"http://127.0.0.1:{port}/healthz", timeout=1).status_code == 200:
+                    break
+            except requests.ConnectionError:
+                time.sleep(0.1)
+        res = simulate(f"http://127.0.0.1:{port}", n=8, seed=2, concurrency=8)
+        assert all(r["completion_code"] == "GESTURELAB" for r in res)
+        rows = export_rows(db_url)
+        assert len(rows) == len({r["trial_id"] for r in rows}) == sum(r["answers"] for r in res)
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=15)
+
+
+def _start_serve(stimuli_dir: Any, db_url: str, cwd: Any) -> tuple[Any, str]:
+    import os
+    import socket
+    import subprocess
+    import sys
+    import time
+
+    import requests
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    proc = subprocess.Popen([sys.executable, "-m", "gesturelab.cli", "serve", "--stimuli", str(stimuli_dir),
+                             "--db", db_url, "--port", str(port), "--threads", "4"],
+                            env=dict(os.environ), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=cwd)
+    url = f"http://127.0.0.1:{port}"
+    for _ in range(100):
+        try:
+            if requests.get(f"{url}/healthz", timeout=1).status_code == 200:
+                return proc, url
+        except requests.ConnectionError:
+            time.sleep(0.1)
+    proc.kill()
+    raise AssertionError("server did not start")
+
+
+@pytest.mark.slow
+def test_no_acknowledged_answer_lost_when_the_server_is_killed(stimuli_dir: Any, db_url: str, tmp_path: Any) -> None:
+    """kill -9 the production server mid-run: every answer it acknowledged is there after a restart,
+    and the participant resumes at the first unanswered trial."""
+    import threading
+
+    import requests
+
+    proc, url = _start_serve(stimuli_dir, db_url, tmp_path)
+    acked: dict[str, list[str]] = {}
+    tokens: dict[str, dict[str, str]] = {}
+    stop = threading.Event()
+
+    def participant(k: int) -> None:
+        s = requests.Session()
+        d = s.post(f"{url}/api/v1/participants", json={"consent": True}, timeout=10).json()
+        h = {"Authorization": f"Bearer {d['token']}"}
+        tokens[d["participant_id"]] = h
+        mine = acked.setdefault(d["participant_id"], [])
+        try:
+            while not stop.is_set():
+                t = s.get(f"{url}/api/v1/participants/{d['participant_id']}/next", headers=h, timeout=10).json()
+                if t["done"]:
+                    return
+                r = s.post(f"{url}/api/v1/trials/{t['trial']['trial_id']}/response", headers=h, timeout=10,
+                           json={"dimension": None, "direction": None, "rt_ms": 1000})
+                if r.status_code == 201:
+                    mine.append(t["trial"]["trial_id"])
+        except requests.RequestException:
+            return  # the server died under us
+
+    ths = [threading.Thread(target=participant, args=(k,)) for k in range(4)]
+    for th in ths:
+        th.start()
+    import time
+
+    time.sleep(0.6)
+    proc.kill()  # SIGKILL: no clean shutdown
+    proc.wait()
+    stop.set()
+    for th in ths:
+        th.join()
+    assert sum(len(v) for v in acked.values()) > 0
+    proc2, url2 = _start_serve(stimuli_dir, db_url, tmp_path)
+    try:
+        rows = export_rows(db_url)
+        stored = {r["trial_id"] for r in rows}
+        for pid, ids in acked.items():
+            assert set(ids) <= stored, pid
+            mine = [r for r in rows if r["participant_id"] == pid]
+            assert len(mine) >= len(ids)  # (+1 at most: stored, but the reply was lost in the kill)
+            nxt = requests.get(f"{url2}/api/v1/participants/{pid}/next", headers=tokens[pid], timeout=10).json()
+            if not nxt["done"]:
+                assert nxt["trial"]["index"] == len(mine)
+                assert nxt["trial"]["trial_id"] not in stored
+    finally:
+        proc2.kill()
+        proc2.wait()

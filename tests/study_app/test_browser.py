@@ -1,0 +1,227 @@
+"""A real Chromium participant, landing page to completion code, with a reload in the middle;
+then the dashboard and the export of that run. Also a phone-sized viewport. SQLite and PostgreSQL.
+
+Set GESTURELAB_SCREENSHOTS=DIR to keep screenshots of the trial page and the dashboard; that is
+how docs/img/trial-page.png and docs/img/dashboard.png are made, from the real smoke set:
+
+    gesturelab stimuli build examples/designs/smoke.toml -o build/smoke
+    GESTURELAB_SCREENSHOTS=docs/img GESTURELAB_SCREENSHOT_STIMULI=build/smoke \
+        .venv/bin/python -m pytest tests/study_app/test_browser.py -k "reload and sqlite"
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import pytest
+from click.testing import CliRunner
+
+from study_app.cli import admin as admin_cmd
+from study_app.export import export_rows, to_csv
+from study_app.models import Participant, Response, Trial
+
+pytestmark = [pytest.mark.browser, pytest.mark.slow]
+SMALL = {"trials_per_participant": 4, "practice_trials": 1, "catch_trials": 1, "attention_trials": 1}
+SHOTS = os.environ.get("GESTURELAB_SCREENSHOTS")
+
+
+def first_unanswered(app: Any, pid: str) -> str:
+    with app.extensions["gesturelab"].db.reading() as s:
+        answered = {r.trial_id for r in s.query(Response).filter_by(participant_id=pid)}
+        trials = s.query(Trial).filter_by(participant_id=pid, video_failed=False).order_by(Trial.index).all()
+        return next(t.id for t in trials if t.id not in answered)
+
+
+def key_for(app: Any, helpers: Any, trial_id: str) -> str:
+    cfg = app.extensions["gesturelab"].cfg
+    dim, direction = helpers.answer_of(app, trial_id)
+    return next(o.key for o in cfg.options if o.dimension == dim and o.direction == direction)
+
+
+def answer_current(page: Any, app: Any, helpers: Any, shot: str | None = None) -> str:
+    page.wait_for_selector("body[data-step=trial][data-answerable]", timeout=20000)
+    tid = page.get_attribute("body", "data-trial")
+    if shot:
+        page.screenshot(path=shot, full_page=True)
+    page.keyboard.press(key_for(app, helpers, tid))
+    page.wait_for_function(
+        "(t) => document.body.dataset.step !== 'trial' || document.body.dataset.trial !== t", arg=tid,
+        timeout=10000)
+    if page.get_attribute("body", "data-step") == "feedback":
+        assert "Correct" in page.inner_text("#feedback-text")
+        page.keyboard.press("Enter")
+    return tid
+
+
+def run_participant(page: Any, url: str, app: Any, helpers: Any, reload_after: int | None, shots: bool) -> str:
+    page.goto(f"{url}/?PROLIFIC_PID=prolific-abc&STUDY_ID=st1&SESSION_ID=se1")
+    page.wait_for_selector("#step-consent:not([hidden])")
+    page.check("#consent-box")
+    page.click("#consent-go")
+    page.wait_for_selector("#step-demographics:not([hidden])")
+    page.fill("#demo-age", "34")
+    page.click("#demo-go")
+    page.wait_for_selector("#step-instructions:not([hidden])")
+    assert page.locator("#examples figure").count() == 6
+    page.click("#instructions-go")
+    with app.extensions["gesturelab"].db.reading() as s:
+        p = s.query(Participant).filter_by(external_id="prolific-abc").one()
+        pid, total = p.id, s.query(Trial).filter_by(participant_id=p.id).count()
+        assert p.study_ext == "st1" and p.session_ext == "se1" and p.demographics["age"] == 34
+    answered: list[str] = []
+    while len(answered) < total:
+        if reload_after is not None and len(answered) == reload_after:
+            page.reload()
+            page.wait_for_selector("body[data-step=trial]", timeout=10000)
+            assert page.get_attribute("body", "data-trial") == first_unanswered(app, pid)
+        shot = f"{SHOTS}/trial-page.png" if shots and SHOTS and len(answered) == 3 else None
+        answered.append(answer_current(page, app, helpers, shot))
+    page.wait_for_selector("#step-questionnaire:not([hidden])")
+    page.select_option("select[name=difficulty]", "2")
+    page.fill("textarea[name=comments]", "fine")
+    page.click("#q-go")
+    page.wait_for_selector("#step-done:not([hidden])")
+    assert page.inner_text("#completion-code") == "DONE123"
+    assert len(set(answered)) == total
+    return pid
+
+
+def test_participant_in_chromium_with_reload_then_dashboard(browser: Any, served: Any, helpers: Any,
+                                                            db_url: str, tmp_path: Path) -> None:
+    srv = served(**SMALL)
+    ctx = browser.new_context(viewport={"width": 1280, "height": 860})
+    page = ctx.new_page()
+    errors: list[str] = []
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    try:
+        pid = run_participant(page, srv.url, srv.app, helpers, reload_after=3,
+                              shots="sqlite" in db_url)
+        # a reload after completion still shows the code (localStorage), nothing new stored
+        page.reload()
+        page.wait_for_selector("#step-done:not([hidden])")
+    finally:
+        ctx.close()
+    assert errors == []
+    rows = [r for r in export_rows(db_url) if r["participant_id"] == pid]
+    with srv.app.extensions["gesturelab"].db.reading() as s:
+        p = s.get(Participant, pid)
+        assert p.status == "completed" and p.questionnaire == {"difficulty": 2, "comments": "fine"}
+        assert len(rows) == s.query(Trial).filter_by(participant_id=pid).count()
+    for r in rows:
+        assert r["correct"] == 1 and r["external_id"] == "prolific-abc"
+        assert r["watch_coverage"] >= 0.95 and r["rt_ms"] >= 0 and r["replays_a"] == 0
+        assert r["screen_width"] == 1280
+    # the researcher logs in, sees the run, downloads the export
+    assert CliRunner().invoke(admin_cmd, ["set-password", "--db", db_url, "--password-stdin"],
+                              input="researcher-pass\n").exit_code == 0
+    ctx = browser.new_context(viewport={"width": 1280, "height": 900})
+    page = ctx.new_page()
+    try:
+        page.goto(f"{srv.url}/admin/")
+        page.fill("input[name=password]", "researcher-pass")
+        page.click("button[type=submit]")
+        page.wait_for_selector("#rates")
+        assert page.inner_text("[data-k='by_status.completed']") == "1"
+        assert page.inner_text("[data-k='trials_answered']") == str(len(rows))
+        assert "prolific-abc" in page.inner_text("#flags")
+        dl = page.request.get(f"{srv.url}/admin/export.csv")
+        assert dl.status == 200 and dl.text() == to_csv(export_rows(db_url))
+        if SHOTS and "sqlite" in db_url:  # for the docs: a few more (simulated) participants first
+            from study_app.bots import simulate
+
+            simulate(srv.url, 9, seed=4, accuracy={"spc": 0.9, "tmp": 0.8, "pwr": 0.6, "flt": 0.4, "oac": 0.7,
+                                                   "rep": 0.85, "catch": 0.8})
+            page.reload()
+            page.wait_for_selector("#rates")
+            page.screenshot(path=f"{SHOTS}/dashboard.png", full_page=True)
+        page.click("#pause-btn")
+        page.wait_for_selector("#resume-btn")
+        assert page.inner_text("#study-state") == "paused"
+    finally:
+        ctx.close()
+
+
+def test_phone_viewport(browser: Any, served: Any, helpers: Any, db_url: str) -> None:
+    srv = served(trials_per_participant=2, practice_trials=1, catch_trials=0, attention_trials=0)
+    ctx = browser.new_context(viewport={"width": 390, "height": 844}, device_scale_factor=2, is_mobile=True,
+                              has_touch=True)
+    page = ctx.new_page()
+    try:
+        page.goto(f"{srv.url}/?PROLIFIC_PID=phone-1")
+        page.check("#consent-box")
+        page.tap("#consent-go")
+        page.wait_for_selector("#step-demographics:not([hidden])")
+        page.tap("#demo-go")
+        page.wait_for_selector("#step-instructions:not([hidden])")
+        page.tap("#instructions-go")
+        page.wait_for_selector("body[data-step=trial]")
+        left = page.locator("#video-left").bounding_box()
+        right = page.locator("#video-right").bounding_box()
+        assert right["y"] >= left["y"] + left["height"] - 1   # stacked, the left role first
+        assert left["width"] <= 390 and right["width"] <= 390
+        # no horizontal scrolling on a phone
+        assert page.evaluate("document.documentElement.scrollWidth") <= 390
+        # answers stay disabled until both clips (played one after the other) have ended
+        assert page.locator("button.option").first.is_disabled()
+        for _ in range(3):
+            page.wait_for_selector("body[data-step=trial][data-answerable]", timeout=20000)
+            tid = page.get_attribute("body", "data-trial")
+            dim, direction = helpers.answer_of(srv.app, tid)
+            sel = f"button.option[data-dimension='{dim or ''}'][data-direction='{direction or ''}']"
+            page.tap(sel)
+            page.wait_for_function("(t) => document.body.dataset.trial !== t || document.body.dataset.step !== 'trial'",
+                                   arg=tid)
+            if page.get_attribute("body", "data-step") == "feedback":
+                page.tap("#feedback-go")
+        page.wait_for_selector("#step-questionnaire:not([hidden])")
+        page.tap("#q-go")
+        page.wait_for_selector("#step-done:not([hidden])")
+        assert page.inner_text("#completion-code") == "DONE123"
+    finally:
+        ctx.close()
+    rows = [r for r in export_rows(db_url) if r["external_id"] == "phone-1"]
+    assert len(rows) == 3 and all(r["screen_width"] == 390 for r in rows)
+
+
+def test_replay_limit_and_video_did_not_play(browser: Any, served: Any, helpers: Any, db_url: str) -> None:
+    srv = served(trials_per_participant=2, practice_trials=0, catch_trials=0, attention_trials=0, replay_limit=1)
+    ctx = browser.new_context(viewport={"width": 1100, "height": 800})
+    page = ctx.new_page()
+    try:
+        page.goto(f"{srv.url}/?PROLIFIC_PID=replayer")
+        page.check("#consent-box")
+        page.click("#consent-go")
+        page.click("#demo-go")
+        page.click("#instructions-go")
+        page.wait_for_selector("body[data-step=trial]")
+        assert page.locator("button.option").first.is_disabled()  # not yet watched
+        page.wait_for_selector("body[data-answerable]", timeout=20000)
+        first = page.get_attribute("body", "data-trial")
+        page.click("#replay")
+        assert page.is_disabled("#replay")  # limit 1: used up
+        page.wait_for_function("() => document.getElementById('video-left').ended && "
+                               "document.getElementById('video-right').ended", timeout=20000)
+        assert page.inner_text("#replays-left") == "0" and page.is_disabled("#replay")
+        # the clip "did not play": the trial is replaced, not held against the participant
+        page.click("#video-failed")
+        page.wait_for_function("(t) => document.body.dataset.trial !== t", arg=first)
+        with srv.app.extensions["gesturelab"].db.reading() as s:
+            t = s.get(Trial, first)
+            assert t.video_failed and s.query(Trial).filter_by(replaces=first).count() == 1
+        answered = []
+        while page.get_attribute("body", "data-step") != "questionnaire":
+            page.wait_for_selector("body[data-answerable], body[data-step=questionnaire]", timeout=20000)
+            if page.get_attribute("body", "data-step") == "questionnaire":
+                break
+            if not answered:
+                page.click("#replay")
+                page.wait_for_function("() => document.getElementById('video-left').ended", timeout=20000)
+            answered.append(answer_current(page, srv.app, helpers))
+        assert len(answered) == 2
+    finally:
+        ctx.close()
+    rows = [r for r in export_rows(db_url) if r["external_id"] == "replayer"]
+    assert [r["video_failed"] for r in rows] == [1, 0, 0]
+    assert rows[1]["replays_a"] == 1 and rows[1]["replays_b"] == 1 and rows[2]["replays_a"] == 0

@@ -1,0 +1,137 @@
+"""The export: agreed columns, A/B-as-shown semantics, scoring, CLI = admin download, errors."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import random
+from pathlib import Path
+from typing import Any
+
+from click.testing import CliRunner
+
+from study_app.cli import export as export_cmd
+from study_app.export import COLUMNS, export_dataframe, export_rows, to_csv
+
+AGREED = ("participant_id, external_id, trial_index, trial_id, pair_id, kind, base, true_dimension, "
+          "true_direction, magnitude, clip_a, clip_b, response_dimension, response_direction, "
+          "correct_dimension, correct, rt_ms, answered_at, study, participant_status, swapped, left_role, "
+          "n_options, expected_dimension, expected_direction, replays_a, replays_b, watch_coverage, "
+          "blur_count, screen_width, screen_height, video_failed, participant_started_at, "
+          "participant_completed_at")
+
+
+def run_participant(client: Any, helpers: Any, stimuli_dir: Path, seed: int) -> tuple[str, list[dict[str, Any]]]:
+    """Answer every trial with random options; return what was given, per trial, with the truth
+    recomputed from the manifest (not from the app)."""
+    manifest = json.loads((stimuli_dir / "manifest.json").read_text())
+    by_key = {c["sha256"][:32]: c["id"] for c in manifest["clips"]}
+    pairs = {p["id"]: p for p in manifest["pairs"]}
+    rng = random.Random(seed)
+    pid, h = helpers.new_participant(client, f"ext-{seed}")
+    given = []
+    while True:
+        d = client.get(f"/api/v1/participants/{pid}/next", headers=h).get_json()
+        if d["done"]:
+            return pid, given
+        t = d["trial"]
+        shown_a = by_key[t["clips"][0]["url"].split("/")[-1][:-4]]
+        shown_b = by_key[t["clips"][1]["url"].split("/")[-1][:-4]]
+        opt = rng.choice(t["options"])
+        rt = rng.randint(100, 4000)
+        r = client.post(f"/api/v1/trials/{t['trial_id']}/response",
+                        json={"dimension": opt["dimension"], "direction": opt["direction"], "rt_ms": rt,
+                              "replays_a": 1, "blur_count": 2, "screen_width": 800, "screen_height": 600,
+                              "watch_coverage": 1.0}, headers=h)
+        assert r.status_code == 201
+        given.append({"trial_id": t["trial_id"], "kind": t["kind"], "a": shown_a, "b": shown_b,
+                      "answer": (opt["dimension"], opt["direction"]), "rt": rt, "attention": t.get("attention"),
+                      "left_role": t["left_role"], "pairs": pairs})
+
+
+def test_columns_in_agreed_order() -> None:
+    assert list(COLUMNS) == [c.strip() for c in AGREED.split(",")]
+
+
+def test_rows_follow_the_agreed_meaning(client: Any, app: Any, helpers: Any, stimuli_dir: Path, db_url: str) -> None:
+    pid, given = run_participant(client, helpers, stimuli_dir, seed=3)
+    rows = [r for r in export_rows(db_url) if r["participant_id"] == pid]
+    assert [r["trial_id"] for r in rows] == [g["trial_id"] for g in given]
+    n_swapped = 0
+    for r, g in zip(rows, given, strict=True):
+        pair = g["pairs"][r["pair_id"]]
+        assert (r["clip_a"], r["clip_b"]) == (g["a"], g["b"])            # as shown
+        swapped = (g["a"], g["b"]) == (pair["clip_b"], pair["clip_a"]) and pair["clip_a"] != pair["clip_b"]
+        if pair["kind"] != "catch":
+            assert r["swapped"] == int(swapped)
+            n_swapped += swapped
+        assert r["kind"] == g["kind"] and r["external_id"] == "ext-3" and r["left_role"] == g["left_role"]
+        assert (r["response_dimension"], r["response_direction"]) == g["answer"] and r["rt_ms"] == g["rt"]
+        if g["kind"] in ("test", "practice"):
+            expected = (pair["dimension"], -pair["direction"] if swapped else pair["direction"])
+            assert (r["true_dimension"], r["true_direction"]) == expected
+            assert r["expected_dimension"] is None and r["expected_direction"] is None
+        elif g["kind"] == "catch":
+            expected = (None, None)
+            assert r["true_dimension"] is None and r["expected_dimension"] is None
+        else:
+            expected = (g["attention"]["dimension"], g["attention"]["direction"])
+            assert r["true_dimension"] is None
+            assert (r["expected_dimension"], r["expected_direction"]) == expected
+        assert r["correct"] == int(g["answer"] == expected)
+        assert r["correct_dimension"] == int(g["answer"][0] == expected[0])
+        assert r["n_options"] == 13 and r["video_failed"] == 0 and r["replays_a"] == 1 and r["blur_count"] == 2
+        assert r["participant_status"] == "completed" and r["answered_at"].endswith("Z")
+    assert n_swapped > 0
+
+
+def test_csv_json_dataframe_and_cli_agree(client: Any, app: Any, helpers: Any, stimuli_dir: Path, db_url: str,
+                                          tmp_path: Path) -> None:
+    run_participant(client, helpers, stimuli_dir, seed=1)
+    pid, h = helpers.new_participant(client)  # an active participant with a video failure
+    t = client.get(f"/api/v1/participants/{pid}/next", headers=h).get_json()["trial"]
+    client.post(f"/api/v1/trials/{t['trial_id']}/video-failed", json={}, headers=h)
+    out = tmp_path / "responses.csv"
+    res = CliRunner().invoke(export_cmd, ["--db", db_url, "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    text = out.read_text()
+    assert f"wrote {text.count(chr(10)) - 1} rows" in res.output
+    rows = list(csv.DictReader(io.StringIO(text)))
+    failed = [r for r in rows if r["video_failed"] == "1"]
+    assert len(failed) == 1 and failed[0]["response_dimension"] == "" and failed[0]["correct"] == ""
+    assert failed[0]["participant_status"] == "active"
+    assert text == to_csv(export_rows(db_url))
+    jout = tmp_path / "responses.json"
+    assert CliRunner().invoke(export_cmd, ["--db", db_url, "-o", str(jout)]).exit_code == 0
+    j = json.loads(jout.read_text())
+    assert j["columns"] == list(COLUMNS) and len(j["rows"]) == len(rows)
+    assert [str(x["trial_id"]) for x in j["rows"]] == [r["trial_id"] for r in rows]
+    df = export_dataframe(db_url)
+    assert list(df.columns) == list(COLUMNS) and len(df) == len(rows)
+    assert df["rt_ms"].dropna().astype(int).tolist() == [int(r["rt_ms"]) for r in rows if r["rt_ms"]]
+
+
+def test_cli_export_errors_without_traceback(tmp_path: Path) -> None:
+    r = CliRunner().invoke(export_cmd, ["--db", str(tmp_path / "missing.db"), "-o", str(tmp_path / "x.csv")])
+    assert r.exit_code == 2 and "no such database file" in r.output and "Traceback" not in r.output
+    empty = tmp_path / "empty.db"
+    import sqlite3
+    sqlite3.connect(empty).execute("create table other (x int)").connection.commit()
+    r = CliRunner().invoke(export_cmd, ["--db", f"sqlite:///{empty}", "-o", str(tmp_path / "x.csv")])
+    assert r.exit_code == 2 and "not a gesturelab study database" in r.output
+    assert not (tmp_path / "x.csv").exists()
+    r = CliRunner().invoke(export_cmd, ["--db", "postgresql://nobody@127.0.0.1:1/x", "-o", str(tmp_path / "y.csv")])
+    assert r.exit_code == 2 and "cannot open the database" in r.output and "Traceback" not in r.output
+
+
+def test_export_passes_the_analysis_validator(client: Any, helpers: Any, stimuli_dir: Path, db_url: str) -> None:
+    """Our rows satisfy analysis.load (the other side of the agreed format), video failures included."""
+    load = __import__("pytest").importorskip("analysis.load")
+    run_participant(client, helpers, stimuli_dir, seed=5)
+    pid, h = helpers.new_participant(client)
+    t = client.get(f"/api/v1/participants/{pid}/next", headers=h).get_json()["trial"]
+    client.post(f"/api/v1/trials/{t['trial_id']}/video-failed", json={}, headers=h)
+    df = export_dataframe(db_url)
+    tidy = load.load_responses(df)
+    assert len(tidy) == len(df) - 1  # the video-failed row is dropped by analysis

@@ -1,0 +1,110 @@
+"""The app factory: config sources (argument, file, environment), schema creation and versions, CLI errors."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import pytest
+from click.testing import CliRunner
+from sqlalchemy import create_engine, inspect, text
+
+from study_app import ConfigError, ManifestError, create_app
+from study_app.cli import admin as admin_cmd
+from study_app.cli import serve as serve_cmd
+from study_app.db import Database
+from study_app.models import SCHEMA_VERSION
+
+
+def test_schema_created_with_version_and_reopened(db_url: str, stimuli_dir: Path, helpers: Any) -> None:
+    app = create_app(helpers.study_config(), stimuli_dir=stimuli_dir, db_url=db_url)
+    eng = create_engine(db_url)
+    names = set(inspect(eng).get_table_names())
+    assert {"schema_version", "studies", "participants", "trials", "responses", "admins"} <= names
+    with eng.connect() as c:
+        assert c.execute(text("select max(version) from schema_version")).scalar() == SCHEMA_VERSION
+    app.extensions["gesturelab"].db.dispose()
+    # opening again neither fails nor adds a version row; data survive
+    app2 = create_app(helpers.study_config(), stimuli_dir=stimuli_dir, db_url=db_url)
+    helpers.new_participant(app2.test_client())
+    app2.extensions["gesturelab"].db.dispose()
+    app3 = create_app(helpers.study_config(), stimuli_dir=stimuli_dir, db_url=db_url)
+    with eng.connect() as c:
+        assert c.execute(text("select count(*) from schema_version")).scalar() == 1
+        assert c.execute(text("select count(*) from participants")).scalar() == 1
+    app3.extensions["gesturelab"].db.dispose()
+    # a database from newer software is refused, not silently used
+    with eng.begin() as c:
+        c.execute(text("insert into schema_version (version, applied_at) values (:v, CURRENT_TIMESTAMP)"),
+                  {"v": SCHEMA_VERSION + 1})
+    eng.dispose()
+    with pytest.raises(RuntimeError, match="newer than this software"):
+        Database(db_url)
+
+
+def test_sqlite_pragmas(tmp_path: Path) -> None:
+    db = Database(f"sqlite:///{tmp_path / 'p.db'}")
+    with db.engine.connect() as c:
+        assert c.exec_driver_sql("PRAGMA journal_mode").scalar() == "wal"
+        assert c.exec_driver_sql("PRAGMA foreign_keys").scalar() == 1
+        assert c.exec_driver_sql("PRAGMA busy_timeout").scalar() == 30000
+    db.dispose()
+
+
+def test_config_file_and_environment(tmp_path: Path, stimuli_dir: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(f'[study]\nname = "envstudy"\ntitle = "From a file"\nstimuli = "{stimuli_dir}"\n')
+    monkeypatch.setenv("GESTURELAB_CONFIG", str(cfg))
+    monkeypatch.setenv("GESTURELAB_DB", f"sqlite:///{tmp_path / 'env.db'}")
+    monkeypatch.setenv("GESTURELAB_ALLOW_BOTS", "1")
+    app = create_app()
+    st = app.extensions["gesturelab"]
+    assert st.cfg.title == "From a file" and st.cfg.allow_bots is True
+    assert (tmp_path / "env.db").exists()
+    st.db.dispose()
+    monkeypatch.delenv("GESTURELAB_CONFIG")
+    monkeypatch.setenv("GESTURELAB_STIMULI", str(stimuli_dir))
+    app = create_app({"study": {"title": "Mapping"}})
+    assert app.extensions["gesturelab"].cfg.title == "Mapping"
+    app.extensions["gesturelab"].db.dispose()
+
+
+def test_factory_errors(tmp_path: Path, stimuli_dir: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv("GESTURELAB_STIMULI", raising=False)
+    monkeypatch.delenv("GESTURELAB_CONFIG", raising=False)
+    with pytest.raises(ConfigError, match="no stimulus directory"):
+        create_app({}, db_url=f"sqlite:///{tmp_path / 'x.db'}")
+    with pytest.raises(ManifestError, match="cannot read"):
+        create_app({}, stimuli_dir=tmp_path, db_url=f"sqlite:///{tmp_path / 'x.db'}")
+    with pytest.raises(ConfigError, match="unknown key"):
+        create_app({"study": {"titel": "x"}}, stimuli_dir=stimuli_dir)
+
+
+def test_two_apps_in_one_process_are_independent(tmp_path: Path, stimuli_dir: Path, helpers: Any) -> None:
+    a = create_app(helpers.study_config(name="one"), stimuli_dir=stimuli_dir, db_url=f"sqlite:///{tmp_path / 'a.db'}")
+    b = create_app(helpers.study_config(name="two"), stimuli_dir=stimuli_dir, db_url=f"sqlite:///{tmp_path / 'b.db'}")
+    pid, h = helpers.new_participant(a.test_client())
+    assert b.test_client().get(f"/api/v1/participants/{pid}/next", headers=h).status_code == 401
+    for x in (a, b):
+        x.extensions["gesturelab"].db.dispose()
+
+
+def test_serve_cli_errors_without_traceback(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[study]\nreplay_limit = -3\n")
+    r = CliRunner().invoke(serve_cmd, ["--config", str(bad), "--stimuli", str(tmp_path), "--db",
+                                       f"sqlite:///{tmp_path / 'x.db'}"])
+    assert r.exit_code == 2 and f"{bad}:2" in r.output and "Traceback" not in r.output
+    r = CliRunner().invoke(serve_cmd, ["--stimuli", str(tmp_path / "nowhere"), "--db", f"sqlite:///{tmp_path / 'x.db'}"])
+    assert r.exit_code == 2 and "manifest.json" in r.output and "Traceback" not in r.output
+    r = CliRunner().invoke(serve_cmd, ["--help"])
+    assert r.exit_code == 0 and "--threads" in r.output and "--dev" in r.output
+
+
+def test_set_password_prompt(tmp_path: Path) -> None:
+    url = f"sqlite:///{tmp_path / 'pw.db'}"
+    r = CliRunner().invoke(admin_cmd, ["set-password", "--db", url], input="a long password\na long password\n")
+    assert r.exit_code == 0 and "password set for 'admin'" in r.output
+    r = CliRunner().invoke(admin_cmd, ["set-password", "--db", url], input="a long password\ndifferent one\n"
+                           "x\nx\n")
+    assert r.exit_code != 0 or "match" in r.output.lower()
