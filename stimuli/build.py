@@ -73,28 +73,13 @@ def synthesize_clip(design: Design, spec: ClipSpec) -> Animation:
     base = design.base(spec.base)
     fps = float(design.render.fps)
     if base.kind == "gesture":
-        values = spec.values()
-        anim = synthesis.synthesize_gesture(  # type: ignore[attr-defined]
-            base.source, expressivity=values, profile=design.profile, agent=base.agent, fps=fps)
-        if values["oac"] <= 1.0 - LONE_GESTURE_ACTIVATION:
-            return hold_first_pose(anim)
-        return anim
+        # synthesize_gesture treats a lone gesture as one act of full activation, so the oac
+        # filter (activation > 1 - oac) already gives the rest pose held at oac = 0.
+        return synthesis.synthesize_gesture(  # type: ignore[attr-defined]
+            base.source, expressivity=spec.values(), profile=design.profile, agent=base.agent,
+            fps=fps)
     return synthesis.synthesize_utterance(  # type: ignore[attr-defined]
         base.source, agent=base.agent, expressivity=spec.values(), profile=design.profile, fps=fps)
-
-
-# A lone gesture base is one communicative act of full activation; the oac filter
-# (activation > 1 - oac, REFERENCE.md "OAC") keeps it for every oac > 0. synthesize_gesture
-# plans a lexeme directly, without tags, so the build applies the filter for gesture bases.
-LONE_GESTURE_ACTIVATION = 1.0
-
-
-def hold_first_pose(anim: Animation) -> Animation:
-    """'No gesture': the animation's own rest pose (first frame) held for its whole length."""
-    idx = np.zeros(anim.n_frames, dtype=int)
-    return Animation(rotations=anim.rotations[idx], root_positions=anim.root_positions[idx],
-                     fps=anim.fps, skeleton=anim.skeleton, gestures=(),
-                     meta={**dict(anim.meta), "oac_filtered": True})
 
 
 def clip_features(anim: Animation) -> dict[str, float]:

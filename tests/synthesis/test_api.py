@@ -106,3 +106,19 @@ def test_every_example_with_every_agent(profile: str) -> None:
             anim = synthesize_utterance(utt, agent=agent, profile=profile)
             assert np.isfinite(anim.joint_positions("l_wrist")).all()
             assert anim.meta["agent"] == agent.stem
+
+
+def test_lone_gesture_follows_the_oac_filter():
+    """A lone gesture is one act of activation 1: kept for every oac > 0, rest held at oac = 0."""
+    import numpy as np
+
+    from synthesis import synthesize_gesture
+
+    full = synthesize_gesture("beat_down")
+    off = synthesize_gesture("beat_down", expressivity={"oac": 0.0})
+    low = synthesize_gesture("beat_down", expressivity={"oac": 0.05})
+    assert len(off.gestures) == 0 and len(low.gestures) == 1
+    assert off.n_frames == full.n_frames  # same clip length, so a pair stays comparable
+    w = off.joint_positions("r_wrist")
+    assert np.abs(w - w[0]).max() < 1e-12  # no movement at all
+    assert np.allclose(w[0], full.joint_positions("r_wrist")[0])  # the gesture's own rest pose
