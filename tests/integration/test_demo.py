@@ -52,9 +52,10 @@ def test_demo_simulates_serves_and_reports(tmp_path: Path) -> None:
     assert set(responses["participant_status"]) == {"completed"}
     recognition = pd.read_csv(work / "report" / "recognition.csv")
     assert sorted(recognition["dimension"]) == sorted(["oac", "spc", "tmp", "flt", "pwr", "rep"])
-    # every test answer of the export is counted once in the recognition table
-    n_test = int((responses["kind"] == "test").sum())
-    assert int(recognition["n"].sum()) == n_test
+    # every test answer of a participant the study's rules keep is counted once
+    excluded = set(pd.read_csv(work / "report" / "exclusions.csv")["participant_id"])
+    kept = responses[~responses["participant_id"].isin(excluded)]
+    assert int(recognition["n"].sum()) == int((kept["kind"] == "test").sum())
 
     # a second scripted run starts from an empty database: again exactly 3 participants
     again = CliRunner().invoke(main, [
