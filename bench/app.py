@@ -9,7 +9,8 @@ then for each concurrency level (default 50 and 200 participants at once):
     duplicated.
 Targets (issue 4): >= 300 answers/s and p95 < 100 ms at 200 concurrent participants on SQLite.
 
-    .venv/bin/python bench/app.py [--levels 50,200] [--threads 16] [--db URL]
+    .venv/bin/python bench/app.py [--levels 50,200] [--threads 8] [--workers 1] [--db URL]
+                                  [--health-seconds 4] [--profile server.prof]
 """
 
 from __future__ import annotations
@@ -75,6 +76,53 @@ def make_stimuli(root: Path, bases: int = 2) -> Path:
                       "direction": 1, "magnitude": 1.0, "clip_a": ids[0], "clip_b": ids[3]})
     (root / "manifest.json").write_text(json.dumps({"design": "bench", "clips": clips, "pairs": pairs}))
     return root
+
+
+def serve(cfg: str, stim: str, db: str, host: str, port: int, threads: int, workers: int,
+          profile: str | None = None) -> None:
+    """The server process. With `profile`, every thread of a single-process server runs under
+    cProfile and the merged statistics are written to that file when the process is terminated."""
+    import logging
+    import signal
+
+    from study_app import create_app
+    from study_app.serve import run
+
+    logging.getLogger("waitress.queue").setLevel(logging.ERROR)
+    app = create_app(cfg, stimuli_dir=stim, db_url=db)
+    if not profile:
+        run(app, host, port, threads, workers)
+        return
+    import cProfile
+    import pstats
+
+    profs: list[cProfile.Profile] = []
+    plock = threading.Lock()
+    orig = threading.Thread.run
+
+    def profiled_run(self: threading.Thread) -> None:
+        pr = cProfile.Profile()
+        with plock:
+            profs.append(pr)
+        pr.enable()
+        try:
+            orig(self)
+        finally:
+            pr.disable()
+
+    threading.Thread.run = profiled_run  # type: ignore[method-assign]
+
+    def dump(*_a: object) -> None:
+        with plock:
+            st = pstats.Stats(*profs)
+        st.dump_stats(profile)
+        os._exit(0)
+
+    signal.signal(signal.SIGTERM, dump)
+    main = cProfile.Profile()
+    profs.append(main)
+    main.enable()
+    run(app, host, port, threads, 1)
 
 
 def pct(xs: list[float], q: float) -> float:
@@ -232,6 +280,9 @@ def main() -> None:
     ap.add_argument("--offered", type=float, default=330.0, help="answers/s the paced participants offer")
     ap.add_argument("--db", default=None, help="database URL (default: a fresh SQLite file)")
     ap.add_argument("--health-seconds", type=float, default=4.0)
+    ap.add_argument("--profile", default=None, metavar="FILE",
+                    help="run the (single-process) server under cProfile, all threads, and write the "
+                         "merged statistics to FILE (figures are then slower: for finding hot spots)")
     args = ap.parse_args()
     levels = [int(x) for x in args.levels.split(",")]
     tmp = Path(tempfile.mkdtemp(prefix="gesturelab-bench-"))
@@ -242,10 +293,9 @@ def main() -> None:
                    "catch_trials = 2\nattention_trials = 1\n")
     host, port = "127.0.0.1", free_port()
     url = f"http://{host}:{port}"
-    code = ("import logging; logging.getLogger('waitress.queue').setLevel(logging.ERROR); "
-            "from study_app import create_app; from study_app.serve import run; "
-            f"run(create_app({str(cfg)!r}, stimuli_dir={str(stim)!r}, db_url={db!r}), {host!r}, {port}, {args.threads}, "
-            f"{args.workers})")
+    code = ("import runpy; serve = runpy.run_path(" + repr(__file__) + ")['serve']; "
+            f"serve({str(cfg)!r}, {str(stim)!r}, {db!r}, {host!r}, {port}, {args.threads}, {args.workers}, "
+            f"{args.profile!r})")
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     env.pop("GESTURELAB_ALLOW_BOTS", None)
     server = subprocess.Popen([sys.executable, "-c", code], env=env)

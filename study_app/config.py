@@ -12,6 +12,7 @@ import re
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -110,8 +111,9 @@ class StudyConfig:
     exclusions: Exclusions = field(default_factory=Exclusions)
     source: str | None = None
 
-    @property
+    @cached_property
     def options(self) -> tuple[Option, ...]:
+        """The answer options (computed once per config: the trial JSON carries them each time)."""
         out = []
         for i, dim in enumerate(self.dimensions):
             labels = self.option_labels[dim]
@@ -121,15 +123,16 @@ class StudyConfig:
             out.append(Option(None, None, NO_DIFFERENCE_LABEL, "n"))
         return tuple(out)
 
+    @cached_property
+    def _labels(self) -> dict[tuple[str | None, int | None], str]:
+        return {(o.dimension, o.direction): o.label for o in self.options}
+
     @property
     def n_options(self) -> int:
         return len(self.options)
 
     def label_of(self, dimension: str | None, direction: int | None) -> str:
-        for opt in self.options:
-            if opt.dimension == dimension and opt.direction == direction:
-                return opt.label
-        return NO_DIFFERENCE_LABEL
+        return self._labels.get((dimension, direction), NO_DIFFERENCE_LABEL)
 
 
 # key -> (type, check, message); table "study" holds the scalars.

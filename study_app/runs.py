@@ -33,6 +33,21 @@ class State:
     db: Database
     study_id: int
     login_limiter: RateLimiter = field(default_factory=lambda: RateLimiter(5, 300.0))
+    # JSON fragments every trial carries, built once (the config and manifest never change while
+    # the app runs): the answer options and each clip's description.
+    options_json: list[dict[str, Any]] = field(init=False, repr=False)
+    clips_json: dict[tuple[str, str], dict[str, Any]] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self.options_json = [o.as_json() for o in self.cfg.options]
+        self.clips_json = {}
+        for cid, c in self.manifest.clips.items():
+            for role in ("A", "B"):
+                d: dict[str, Any] = {"role": role, "url": f"/clips/{c.key}.mp4", "duration_s": c.duration_s,
+                                     "width": c.width, "height": c.height}
+                if c.poster is not None:
+                    d["poster"] = f"/clips/{c.key}.png"
+                self.clips_json[role, cid] = d
 
     @property
     def timeout(self) -> timedelta:
@@ -170,19 +185,16 @@ def _pending(s: Session, p: Participant) -> list[Trial]:
 
 
 def clip_json(state: State, role: str, clip_id: str) -> dict[str, Any]:
-    c = state.manifest.clips[clip_id]
-    d: dict[str, Any] = {"role": role, "url": f"/clips/{c.key}.mp4", "duration_s": c.duration_s,
-                         "width": c.width, "height": c.height}
-    if c.poster is not None:
-        d["poster"] = f"/clips/{c.key}.png"
-    return d
+    """A clip as the API shows it (a fresh copy of the precomputed dict, safe to modify)."""
+    return dict(state.clips_json[role, clip_id])
 
 
 def trial_json(state: State, t: Any, position: int, total: int, n_practice: int) -> dict[str, Any]:
     d: dict[str, Any] = {
         "trial_id": t.id, "index": position, "total": total, "kind": t.kind,
-        "clips": [clip_json(state, "A", t.clip_a), clip_json(state, "B", t.clip_b)],
-        "options": [o.as_json() for o in state.cfg.options],
+        # shared precomputed dicts: the response is serialised at once and never modified
+        "clips": [state.clips_json["A", t.clip_a], state.clips_json["B", t.clip_b]],
+        "options": state.options_json,
         "left_role": t.left_role, "practice_total": n_practice,
         "replay_limit": state.cfg.replay_limit, "must_watch": state.cfg.must_watch,
     }
@@ -197,33 +209,48 @@ def trial_json(state: State, t: Any, position: int, total: int, n_practice: int)
 _P = Participant.__table__
 _T = Trial.__table__
 _R = Response.__table__
-_AUTH = select(_P.c.id, _P.c.status, _P.c.slot, _P.c.held_slot, _P.c.study_id, _P.c.reserved_until).where(
-    _P.c.token_hash == bindparam("h"), _P.c.study_id == bindparam("sid"))
-# A participant's whole list with its answers, in one query: everything next/answer need.
-_LIST = (select(_T.c.id, _T.c.kind, _T.c.clip_a, _T.c.clip_b, _T.c.left_role, _T.c.true_dimension, _T.c.true_direction,
-                _T.c.expected_dimension, _T.c.expected_direction, _T.c.video_failed,
-                _R.c.trial_id.label("r_id"), _R.c.dimension.label("r_dim"), _R.c.direction.label("r_dir"))
-         .select_from(_T.outerjoin(_R, _R.c.trial_id == _T.c.id))
-         .where(_T.c.participant_id == bindparam("pid")).order_by(_T.c.index))
+# The token's participant with its whole list and answers, in ONE query: everything next/answer
+# need (a participant without trials still gives one row, its trial columns NULL).
+_PLIST = (select(_P.c.id.label("p_id"), _P.c.status, _P.c.slot, _P.c.held_slot, _P.c.study_id, _P.c.reserved_until,
+                 _T.c.id, _T.c.kind, _T.c.clip_a, _T.c.clip_b, _T.c.left_role, _T.c.true_dimension,
+                 _T.c.true_direction, _T.c.expected_dimension, _T.c.expected_direction, _T.c.video_failed,
+                 _R.c.trial_id.label("r_id"), _R.c.dimension.label("r_dim"), _R.c.direction.label("r_dir"))
+          .select_from(_P.outerjoin(_T, _T.c.participant_id == _P.c.id).outerjoin(_R, _R.c.trial_id == _T.c.id))
+          .where(_P.c.token_hash == bindparam("h"), _P.c.study_id == bindparam("sid"))
+          .order_by(_T.c.index))
 
 
-def _auth_core(conn: Connection, state: State, bearer: str | None, participant_id: str | None = None) -> Any:
+@dataclass(frozen=True)
+class _Who:
+    """The authenticated participant's columns the hot paths use."""
+
+    id: str
+    status: str
+    slot: int
+    held_slot: int | None
+    study_id: int
+    reserved_until: datetime
+
+
+def _auth_core(conn: Connection, state: State, bearer: str | None, participant_id: str | None = None
+               ) -> tuple[_Who, list[Any]]:
+    """(participant, its trials in order with their answers) for a bearer token, in one round trip.
+
+    Trial rows have attribute access: id, kind, clips, truth, video_failed, r_id/r_dim/r_dir.
+    """
     if not bearer:
         raise ApiError(401, "unauthorized", "send Authorization: Bearer <token>")
-    p = conn.execute(_AUTH, {"h": hash_token(bearer), "sid": state.study_id}).first()
-    if p is None:
+    rows = conn.execute(_PLIST, {"h": hash_token(bearer), "sid": state.study_id}).all()
+    if not rows:
         raise ApiError(401, "unauthorized", "unknown or revoked token")
+    r0 = rows[0]
+    p = _Who(r0.p_id, r0.status, r0.slot, r0.held_slot, r0.study_id, r0.reserved_until)
     if participant_id is not None and p.id != participant_id:
         exists = conn.execute(select(_P.c.id).where(_P.c.id == participant_id)).first() is not None
         if exists:
             raise ApiError(403, "forbidden", "this token belongs to another participant")
         raise ApiError(404, "not_found", f"no participant {participant_id!r}")
-    return p
-
-
-def _list_core(conn: Connection, pid: str) -> list[Any]:
-    """Rows with attribute access (id, kind, clips, truth, video_failed, r_id/r_dim/r_dir)."""
-    return list(conn.execute(_LIST, {"pid": pid}))
+    return p, [r for r in rows if r.id is not None]
 
 
 def _stale(state: State, p: Any, now: datetime) -> bool:
@@ -255,8 +282,7 @@ def next_trial(state: State, bearer: str | None, participant_id: str) -> dict[st
     """The first unanswered trial (read-only unless the reservation needs extending)."""
     now = utcnow()
     with state.db.engine.connect() as conn:
-        p = _auth_core(conn, state, bearer, participant_id)
-        trials = _list_core(conn, p.id)
+        p, trials = _auth_core(conn, state, bearer, participant_id)
     if p.status == "returned":
         raise ApiError(409, "returned", "this run was returned and cannot continue")
     live = [t for t in trials if not t.video_failed]
@@ -274,7 +300,7 @@ def next_trial(state: State, bearer: str | None, participant_id: str) -> dict[st
     d = trial_json(state, t, live.index(t), len(live), n_practice)
     if len(pending) > 1:
         nxt = pending[1]
-        d["prefetch"] = [clip_json(state, "A", nxt.clip_a)["url"], clip_json(state, "B", nxt.clip_b)["url"]]
+        d["prefetch"] = [state.clips_json["A", nxt.clip_a]["url"], state.clips_json["B", nxt.clip_b]["url"]]
     return {"done": False, "trial": d}
 
 
@@ -362,8 +388,7 @@ def submit_response(state: State, bearer: str | None, trial_id: str, body: Any) 
     for _attempt in range(5):
         now = utcnow()
         with state.db.engine.connect() as conn:
-            p = _auth_core(conn, state, bearer)
-            trials = _list_core(conn, p.id)
+            p, trials = _auth_core(conn, state, bearer)
         if p.status == "returned":
             raise ApiError(409, "returned", "this run was returned and cannot continue")
         t = next((x for x in trials if x.id == trial_id), None)

@@ -15,6 +15,8 @@ import time
 from collections import deque
 
 from flask import Flask, Response, abort, jsonify, request, session
+from flask.sessions import SecureCookieSessionInterface
+from itsdangerous import URLSafeTimedSerializer
 from werkzeug.exceptions import HTTPException
 
 CSP = ("default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self' data:; "
@@ -79,8 +81,28 @@ def check_csrf() -> None:
         abort(400, description="missing or wrong CSRF token (reload the page and try again)")
 
 
+class CachedSerializerSessionInterface(SecureCookieSessionInterface):
+    """Flask's signed-cookie sessions, with the signing serializer built once per secret key.
+
+    The stock interface builds it on every request, API calls included (which never use the
+    session); the cookies, signatures and checks are exactly the stock ones.
+    """
+
+    _cached: tuple[tuple[object, ...], URLSafeTimedSerializer | None] | None = None
+
+    def get_signing_serializer(self, app: Flask) -> URLSafeTimedSerializer | None:
+        key = (app.secret_key, tuple(app.config.get("SECRET_KEY_FALLBACKS") or ()))
+        cached = self._cached
+        if cached is None or cached[0] != key:
+            cached = (key, super().get_signing_serializer(app))
+            self._cached = cached
+        return cached[1]
+
+
 def install(app: Flask) -> None:
     """Security headers and JSON errors on every response of `app`."""
+
+    app.session_interface = CachedSerializerSessionInterface()
 
     @app.after_request
     def _headers(resp: Response) -> Response:
