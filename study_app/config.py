@@ -16,6 +16,8 @@ from functools import cached_property
 from pathlib import Path
 from typing import Any
 
+from analysis.exclude import ExclusionRules
+
 DIMENSIONS: tuple[str, ...] = ("oac", "spc", "tmp", "flt", "pwr", "rep")
 
 # Plain words a non-expert understands: "in B compared to A, the movements are ..."
@@ -52,15 +54,9 @@ class ConfigError(ValueError):
     """A study config that cannot be used; the message names file, line and cause."""
 
 
-@dataclass(frozen=True)
-class Exclusions:
-    """The [exclusions] table, shared with analysis.exclude (same names and defaults)."""
-
-    min_catch_accuracy: float = 0.5
-    min_attention_accuracy: float = 1.0
-    rt_floor_ms: float = 800.0
-    max_speeder_fraction: float = 0.25
-    require_complete: bool = True
+# The [exclusions] table is one definition shared with the analysis (the dashboard applies the
+# very rules the final analysis applies); this module only adds line-numbered validation.
+Exclusions = ExclusionRules
 
 
 @dataclass(frozen=True)
