@@ -387,6 +387,16 @@ def _dimensions(dims: Any, fail: Any, *where: Any) -> list[str]:
     return list(dims)
 
 
+def _design_file(value: Any, key: str, path: Path, fail: Any, i: int) -> str:
+    """A base's file (utterance, agent): a path relative to the design file that must exist."""
+    if not isinstance(value, str):
+        raise fail(f"{key} must be a file path (string)", "bases", i, key)
+    resolved = (path.parent / value).resolve()
+    if not resolved.is_file():
+        raise fail(f"{key} file not found: {resolved}", "bases", i, key)
+    return str(resolved)
+
+
 def _base(raw: Any, i: int, path: Path, fail: Any, unknown: Any) -> Base:
     if not isinstance(raw, dict):
         raise fail("each [[bases]] entry must be a table", "bases", i)
@@ -414,21 +424,10 @@ def _base(raw: Any, i: int, path: Path, fail: Any, unknown: Any) -> Base:
                        "gesture")
     else:
         kind = "utterance"
-        src = raw["utterance"]
-        if not isinstance(src, str):
-            raise fail("utterance must be a file path (string)", "bases", i, "utterance")
-        sp = (path.parent / src).resolve()
-        if not sp.is_file():
-            raise fail(f"utterance file not found: {sp}", "bases", i, "utterance")
-        source = str(sp)
+        source = _design_file(raw["utterance"], "utterance", path, fail, i)
     agent = raw.get("agent")
     if agent is not None:
-        if not isinstance(agent, str):
-            raise fail("agent must be a file path (string)", "bases", i, "agent")
-        ap = (path.parent / agent).resolve()
-        if not ap.is_file():
-            raise fail(f"agent file not found: {ap}", "bases", i, "agent")
-        agent = str(ap)
+        agent = _design_file(agent, "agent", path, fail, i)
     ex = raw.get("expressivity", {})
     if not isinstance(ex, dict):
         raise fail("expressivity must be a table of dimension = value", "bases", i, "expressivity")
