@@ -1,16 +1,18 @@
 """Benchmark of the study app under simulated participants (not a test; prints figures).
 
-Starts the production server (waitress, in a separate process, SQLite by default) on loopback,
+Starts the production server (as `gesturelab serve`, in a separate process, SQLite by default) on loopback,
 then for each concurrency level (default 50 and 200 participants at once):
   - the same server's throughput and latency on a trivial endpoint (/healthz), as the baseline;
-  - participants doing the whole API flow (create, next, answer until done): answers per second
-    and p50/p95/p99 latency of the answer POST (and of GET next);
+  - that many participants at once doing the whole API flow (create, next, answer until done, then
+    the next participant takes the place), first with no think time (the capacity), then paced
+    to offer --offered answers/s: answers per second and p50/p95/p99 latency of the answer POST
+    over the steady window after a warm-up (and of GET next);
   - a count of the stored rows against the answers the clients saw acknowledged: zero lost, zero
     duplicated.
 Targets (issue 4): >= 300 answers/s and p95 < 100 ms at 200 concurrent participants on SQLite.
 
-    .venv/bin/python bench/app.py [--levels 50,200] [--threads 8] [--workers 1] [--db URL]
-                                  [--health-seconds 4] [--profile server.prof]
+    .venv/bin/python bench/app.py [--levels 50,200] [--server gunicorn] [--workers N] [--threads 2] [--db URL]
+                                  [--seconds 15] [--warmup 3] [--offered 360] [--profile server.prof]
 """
 
 from __future__ import annotations
@@ -78,10 +80,11 @@ def make_stimuli(root: Path, bases: int = 2) -> Path:
     return root
 
 
-def serve(cfg: str, stim: str, db: str, host: str, port: int, threads: int, workers: int,
+def serve(cfg: str, stim: str, db: str, host: str, port: int, threads: int, workers: int, server: str,
           profile: str | None = None) -> None:
-    """The server process. With `profile`, every thread of a single-process server runs under
-    cProfile and the merged statistics are written to that file when the process is terminated."""
+    """The server process, as `gesturelab serve` runs it. With `profile`, every thread of a
+    single waitress process runs under cProfile and the merged statistics are written to that file
+    when the process is terminated."""
     import logging
     import signal
 
@@ -91,7 +94,7 @@ def serve(cfg: str, stim: str, db: str, host: str, port: int, threads: int, work
     logging.getLogger("waitress.queue").setLevel(logging.ERROR)
     app = create_app(cfg, stimuli_dir=stim, db_url=db)
     if not profile:
-        run(app, host, port, threads, workers)
+        run(app, host, port, threads, workers, server=server, log_level="warning")
         return
     import cProfile
     import pstats
@@ -122,7 +125,7 @@ def serve(cfg: str, stim: str, db: str, host: str, port: int, threads: int, work
     main = cProfile.Profile()
     profs.append(main)
     main.enable()
-    run(app, host, port, threads, 1)
+    run(app, host, port, threads, 1, server="waitress")
 
 
 def pct(xs: list[float], q: float) -> float:
@@ -207,19 +210,26 @@ def _health_worker(args: tuple[str, int, int, float]) -> list[float]:
     return out
 
 
-def _participant_worker(args: tuple[str, int, list[int], int, float]) -> list[dict]:
+def _participant_worker(args: tuple[str, int, list[int], int, float, float]) -> list[dict]:
+    """Each slot is one participant at a time, back to back until `stop_at` (wall clock), so the
+    number of participants at once stays constant; the last run of each slot walks away."""
     from study_app.bots import run_one
 
-    host, port, ids, seed, think = args
+    host, port, slots, seed, think, stop_at = args
     res: list[dict] = []
     lock = threading.Lock()
 
-    def one(i: int) -> None:
-        r = run_one(f"http://{host}:{port}", i, seed, {}, session=FastSession(host, port), think_s=think)
-        with lock:
-            res.append(r)
+    def slot(k: int) -> None:
+        session = FastSession(host, port)
+        n = 0
+        while time.time() < stop_at:
+            r = run_one(f"http://{host}:{port}", k * 100_000 + n, seed, {}, session=session, think_s=think,
+                        stop_at=stop_at)
+            n += 1
+            with lock:
+                res.append(r)
 
-    ths = [threading.Thread(target=one, args=(i,)) for i in ids]
+    ths = [threading.Thread(target=slot, args=(k,)) for k in slots]
     for th in ths:
         th.start()
     for th in ths:
@@ -227,12 +237,19 @@ def _participant_worker(args: tuple[str, int, list[int], int, float]) -> list[di
     return res
 
 
-def run_level(pool: object, host: str, port: int, c: int, procs: int, seed: int, think: float
-              ) -> tuple[float, list[dict]]:
+def run_level(pool: object, host: str, port: int, c: int, procs: int, seed: int, think: float, seconds: float,
+              warmup: float) -> dict[str, object]:
+    """`c` participants at once for `seconds`; figures over the steady window after `warmup`."""
     chunks = [list(range(k, c, procs)) for k in range(procs)]
-    t0 = time.perf_counter()
-    parts = pool.map(_participant_worker, [(host, port, ch, seed, think) for ch in chunks])  # type: ignore[attr-defined]
-    return time.perf_counter() - t0, [r for p in parts for r in p]
+    t0 = time.time()
+    stop_at = t0 + warmup + seconds
+    parts = pool.map(_participant_worker, [(host, port, ch, seed, think, stop_at) for ch in chunks])  # type: ignore[attr-defined]
+    res = [r for p in parts for r in p]
+    lo, hi = t0 + warmup, stop_at
+    lat = [ms for r in res for ms, at in zip(r["latencies_ms"], r["acked_at"], strict=True) if lo <= at < hi]
+    nxt = [x for r in res for x in r["next_ms"]]
+    return {"runs": res, "rate": len(lat) / (hi - lo), "lat": lat, "next": nxt,
+            "answers": sum(r["answers"] for r in res), "window": len(lat)}
 
 
 def health_level(pool: object, host: str, port: int, c: int, procs: int, seconds: float) -> tuple[float, list[float]]:
@@ -274,12 +291,20 @@ def line(name: str, rate: float, unit: str, lat: list[float]) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--levels", default="50,200", help="concurrent participants, comma separated")
-    ap.add_argument("--threads", type=int, default=8, help="waitress threads (gesturelab serve's default)")
-    ap.add_argument("--workers", type=int, default=1, help="waitress processes (serve --workers)")
+    from study_app.serve import SERVERS, default_server, default_workers
+
+    ap.add_argument("--server", choices=SERVERS, default=default_server(), help="as gesturelab serve --server")
+    ap.add_argument("--threads", type=int, default=2, help="threads per process (gesturelab serve's default)")
+    ap.add_argument("--workers", type=int, default=default_workers(),
+                    help="server processes (gesturelab serve's default: 2 per core, at most 8)")
     ap.add_argument("--client-procs", type=int, default=2, help="client processes")
-    ap.add_argument("--offered", type=float, default=330.0, help="answers/s the paced participants offer")
+    ap.add_argument("--offered", type=float, default=360.0,
+                    help="answers/s the paced participants would give with instant replies (think time = "
+                         "participants / offered; the replies' latency lowers what they really give)")
     ap.add_argument("--db", default=None, help="database URL (default: a fresh SQLite file)")
     ap.add_argument("--health-seconds", type=float, default=4.0)
+    ap.add_argument("--seconds", type=float, default=15.0, help="measured window of each participant run")
+    ap.add_argument("--warmup", type=float, default=3.0, help="seconds before the window (ramp-up, not counted)")
     ap.add_argument("--profile", default=None, metavar="FILE",
                     help="run the (single-process) server under cProfile, all threads, and write the "
                          "merged statistics to FILE (figures are then slower: for finding hot spots)")
@@ -295,7 +320,7 @@ def main() -> None:
     url = f"http://{host}:{port}"
     code = ("import runpy; serve = runpy.run_path(" + repr(__file__) + ")['serve']; "
             f"serve({str(cfg)!r}, {str(stim)!r}, {db!r}, {host!r}, {port}, {args.threads}, {args.workers}, "
-            f"{args.profile!r})")
+            f"{args.server!r}, {args.profile!r})")
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     env.pop("GESTURELAB_ALLOW_BOTS", None)
     server = subprocess.Popen([sys.executable, "-c", code], env=env)
@@ -309,7 +334,8 @@ def main() -> None:
                 time.sleep(0.1)
         else:
             raise SystemExit("server did not start")
-        print(f"gesturelab study app benchmark: waitress ({args.threads} threads x {args.workers} process(es)), "
+        server_name = "waitress (profiled)" if args.profile else args.server
+        print(f"gesturelab study app benchmark: {server_name} ({args.workers} process(es) x {args.threads} threads), "
               f"{db.split(':')[0]}, {os.cpu_count()} CPUs shared with {args.client_procs} client processes")
         load = os.getloadavg()[0]
         print(f"load average before the run: {load:.1f} (other work on the machine competes for the CPUs)")
@@ -320,25 +346,21 @@ def main() -> None:
         with ctx.Pool(args.client_procs) as pool:
             for seed, c in enumerate(levels, start=1):
                 hz_rate, hz_lat = health_level(pool, host, port, c, args.client_procs, args.health_seconds)
-                wall, res = run_level(pool, host, port, c, args.client_procs, 10 * seed, 0.0)
-                answers = sum(r["answers"] for r in res)
-                lat = [x for r in res for x in r["latencies_ms"]]
-                nxt = [x for r in res for x in r["next_ms"]]
+                sat = run_level(pool, host, port, c, args.client_procs, 10 * seed, 0.0, args.seconds, args.warmup)
                 think = c / args.offered
-                pwall, pres = run_level(pool, host, port, c, args.client_procs, 10 * seed + 1, think)
-                panswers = sum(r["answers"] for r in pres)
-                plat = [x for r in pres for x in r["latencies_ms"]]
-                pnxt = [x for r in pres for x in r["next_ms"]]
-                all_res += res + pres
-                print(f"\n{c} concurrent participants ({answers} + {panswers} answers):")
+                paced = run_level(pool, host, port, c, args.client_procs, 10 * seed + 1, think, args.seconds,
+                                  args.warmup)
+                all_res += sat["runs"] + paced["runs"]  # type: ignore[operator]
+                print(f"\n{c} concurrent participants, {args.seconds:.0f} s each after {args.warmup:.0f} s warm-up "
+                      f"({sat['window']} + {paced['window']} answers in the windows):")
                 print(line("/healthz (closed loop)", hz_rate, "req/s", hz_lat))
-                print(line("answers, no think time", answers / wall, "/s", lat))
-                print(line("  GET next", 0, "", nxt).replace("      0       ", "              "))
-                print(line(f"answers, paced {think:.2f} s", panswers / pwall, "/s", plat))
-                print(line("  GET next", 0, "", pnxt).replace("      0       ", "              "))
-                print(f"  saturated API rate = {2 * answers / wall / hz_rate:.2f} x the /healthz rate "
+                print(line("answers, no think time", sat["rate"], "/s", sat["lat"]))  # type: ignore[arg-type]
+                print(line("  GET next", 0, "", sat["next"]).replace("      0       ", "              "))  # type: ignore[arg-type]
+                print(line(f"answers, paced {think:.2f} s", paced["rate"], "/s", paced["lat"]))  # type: ignore[arg-type]
+                print(line("  GET next", 0, "", paced["next"]).replace("      0       ", "              "))  # type: ignore[arg-type]
+                print(f"  saturated API rate = {2 * sat['rate'] / hz_rate:.2f} x the /healthz rate "  # type: ignore[operator]
                       "(2 requests per answer)")
-                summary.append((c, answers / wall, panswers / pwall, pct(plat, 95), pct(lat, 95)))
+                summary.append((c, sat["rate"], paced["rate"], pct(paced["lat"], 95), pct(sat["lat"], 95)))  # type: ignore[arg-type]
         from sqlalchemy import create_engine, text
 
         eng = create_engine(db)
@@ -354,9 +376,14 @@ def main() -> None:
               f"participants whose stored count differs {mismatched}")
         print(f"lost {lost}, duplicated {dup}: {'OK' if lost == 0 and dup == 0 and mismatched == 0 else 'FAIL'}")
         for c, sat, paced, p95, sat95 in summary:
-            ok = max(sat, paced) >= 300 and p95 < 100
-            print(f"target at {c}: >= 300 answers/s, p95 < 100 ms: capacity {sat:.0f}/s (p95 {sat95:.0f} ms "
-                  f"saturated), paced {paced:.0f}/s with p95 {p95:.1f} ms -> {'met' if ok else 'NOT met'}")
+            # A closed loop with no think time has, by Little's law, latency = c / rate: 200 at once
+            # and p95 < 100 ms would need > 2000 requests/s. So the target is read as real
+            # participants produce it: paced participants offering the load get >= 300 answers/s
+            # served with p95 < 100 ms.
+            ok = paced >= 300 and p95 < 100
+            print(f"target at {c}: paced participants served {paced:.0f} answers/s with p95 {p95:.1f} ms "
+                  f"(needs >= 300/s and < 100 ms) -> {'met' if ok else 'NOT met'}; capacity with no think "
+                  f"time {sat:.0f}/s (p95 {sat95:.0f} ms)")
     finally:
         server.terminate()
         server.wait(timeout=10)

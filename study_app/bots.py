@@ -39,11 +39,13 @@ def _choose(rng: random.Random, options: list[dict[str, Any]], expected: tuple[A
 
 
 def run_one(base_url: str, i: int, seed: int, accuracy: Mapping[str, float], session: Any = None,
-            think_s: float = 0.0) -> dict[str, Any]:
+            think_s: float = 0.0, stop_at: float | None = None) -> dict[str, Any]:
     """One simulated participant from POST /participants to the completion code.
 
     `session`: anything with requests.Session's get/post (the benchmark passes a leaner client);
-    `think_s`: mean pause before each answer (exponential), to offer a chosen load.
+    `think_s`: mean pause before each answer (exponential), to offer a chosen load;
+    `stop_at`: a wall-clock time (time.time()) at which to walk away mid-run, as an abandoning
+    participant does (load tests of a fixed duration); completion_code is then None.
     """
     rng = random.Random(seed * 100_003 + i)
     s = session or requests.Session()
@@ -59,13 +61,17 @@ def run_one(base_url: str, i: int, seed: int, accuracy: Mapping[str, float], ses
     oracle_ok = True
     code = None
     next_ms: list[float] = []
-    while True:
+    acked_at: list[float] = []  # wall-clock time of each acknowledged answer (comparable across processes)
+    first_trial_at: float | None = None
+    while stop_at is None or time.time() < stop_at:
         ts = time.perf_counter()
         nxt = _check(s.get(f"{base}/api/v1/participants/{pid}/next", headers=h, timeout=60), 200)
         next_ms.append((time.perf_counter() - ts) * 1000.0)
         if nxt["done"]:
             code = nxt["completion_code"]
             break
+        if first_trial_at is None:
+            first_trial_at = time.time()
         tr = nxt["trial"]
         expected: tuple[Any, Any] | None = None
         if oracle_ok:
@@ -92,11 +98,12 @@ def run_one(base_url: str, i: int, seed: int, accuracy: Mapping[str, float], ses
         r = s.post(f"{base}/api/v1/trials/{tr['trial_id']}/response", json=body, headers=h, timeout=60)
         latencies.append((time.perf_counter() - ts) * 1000.0)
         _check(r, 201)
+        acked_at.append(time.time())
         answers += 1
         correct += int(expected is not None and (dim, direction) == expected)
     return {"participant_id": pid, "external_id": ext, "answers": answers, "correct": correct,
             "completion_code": code, "latencies_ms": latencies, "next_ms": next_ms, "seconds": time.perf_counter() - t0,
-            "oracle": oracle_ok}
+            "oracle": oracle_ok, "acked_at": acked_at, "first_trial_at": first_trial_at, "done_at": time.time()}
 
 
 def simulate(base_url: str, n: int, seed: int = 0, accuracy: Mapping[str, float] | None = None,
@@ -106,7 +113,8 @@ def simulate(base_url: str, n: int, seed: int = 0, accuracy: Mapping[str, float]
     `accuracy` maps a dimension code (and optionally "catch", "attention") to the probability of
     answering that trial correctly (default 0.7 for dimensions, 0.9 catch, 1.0 attention); a wrong
     answer is a random other option. Returns one dict per participant (ids, answers, correct,
-    completion_code, latencies_ms of each answer POST).
+    completion_code, latencies_ms of each answer POST, acked_at: the wall-clock time of each
+    acknowledgement, first_trial_at and done_at).
     """
     acc = dict(accuracy or {})
     for k, v in acc.items():

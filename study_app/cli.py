@@ -22,15 +22,19 @@ def _fail(msg: str) -> None:
 @click.option("--db", "db", default=None, help="Database URL (default: sqlite:///gesturelab.db here).")
 @click.option("--host", default="127.0.0.1", show_default=True)
 @click.option("--port", default=5000, show_default=True, type=click.IntRange(1, 65535))
-@click.option("--threads", default=8, show_default=True, type=click.IntRange(1, 256))
-@click.option("--workers", default=1, show_default=True, type=click.IntRange(1, 64),
-              help="waitress processes sharing the port (one Python process uses one core).")
-@click.option("--dev", is_flag=True, help="Use Flask's development server (reloader off) instead of waitress.")
-def serve(stimuli: str | None, config: str | None, db: str | None, host: str, port: int, threads: int,
-          workers: int, dev: bool) -> None:
-    """Serve a study to participants (waitress, several threads)."""
+@click.option("--server", type=click.Choice(["gunicorn", "waitress"]), default=None,
+              help="WSGI server [default: gunicorn on POSIX, else waitress].")
+@click.option("--workers", default=None, type=click.IntRange(1, 64),
+              help="Server processes sharing the port (one Python process uses one core) "
+                   "[default: 2 per core, at most 8].")
+@click.option("--threads", default=2, show_default=True, type=click.IntRange(1, 256),
+              help="Threads per server process.")
+@click.option("--dev", is_flag=True, help="Use Flask's development server (reloader off, one process).")
+def serve(stimuli: str | None, config: str | None, db: str | None, host: str, port: int, server: str | None,
+          workers: int | None, threads: int, dev: bool) -> None:
+    """Serve a study to participants (a production WSGI server, several processes and threads)."""
     from . import create_app
-    from .serve import run
+    from .serve import default_server, default_workers, run
 
     try:
         app = create_app(config, stimuli_dir=stimuli, db_url=db)
@@ -46,8 +50,11 @@ def serve(stimuli: str | None, config: str | None, db: str | None, host: str, po
     click.echo(f"researchers:  http://{host}:{port}/admin/   (set a password: gesturelab admin set-password)")
     if dev:
         app.run(host=host, port=port, threaded=True, use_reloader=False)
-    else:
-        run(app, host=host, port=port, threads=threads, workers=workers)
+        return
+    server = server or default_server()
+    workers = workers or default_workers()
+    click.echo(f"serving with {server}: {workers} process(es) x {threads} thread(s)")
+    run(app, host=host, port=port, threads=threads, workers=workers, server=server)
 
 
 @click.command()

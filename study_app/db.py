@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from sqlalchemy import Connection, Engine, create_engine, event, inspect, select, text
+from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
 from .models import SCHEMA_VERSION, Base, SchemaVersion
@@ -122,14 +123,18 @@ T = TypeVar("T")
 class _Job:
     __slots__ = ("fn", "done", "result", "error")
 
-    def __init__(self, fn: Callable[[Connection], Any]) -> None:
+    def __init__(self, fn: Callable[[Any], Any]) -> None:
         self.fn, self.done = fn, threading.Event()
         self.result: Any = None
         self.error: BaseException | None = None
 
 
 class _Batcher:
-    """One writer thread, group commit (see Database.run_write). Started lazily, per process."""
+    """One writer thread with its own connection, group commit (see Database.run_write).
+
+    Started lazily, per process (a forked worker starts its own). Each job runs inside a SAVEPOINT
+    of the batch's transaction, issued on the DB-API cursor like the jobs' own statements.
+    """
 
     MAX_BATCH = 64
 
@@ -149,7 +154,7 @@ class _Batcher:
                     self._thread = threading.Thread(target=self._loop, name="gesturelab-writer", daemon=True)
                     self._thread.start()
 
-    def submit(self, fn: Callable[[Connection], T]) -> T:
+    def submit(self, fn: Callable[[Any], T]) -> T:
         self._ensure()
         job = _Job(fn)
         self.q.put(job)
@@ -163,36 +168,62 @@ class _Batcher:
             self.q.put(None)
             self._thread.join(timeout=5)
 
-    def _loop(self) -> None:
-        while True:
-            first = self.q.get()
-            if first is None:
-                return
-            batch = [first]
-            while len(batch) < self.MAX_BATCH:
-                try:
-                    nxt = self.q.get_nowait()
-                except queue.Empty:
-                    break
-                if nxt is None:
-                    self.q.put(None)
-                    break
-                batch.append(nxt)
-            ok: list[_Job] = []
+    def _take(self) -> list[_Job] | None:
+        first = self.q.get()
+        if first is None:
+            return None
+        batch = [first]
+        while len(batch) < self.MAX_BATCH:
             try:
-                with self.db.write_conn() as conn:
+                nxt = self.q.get_nowait()
+            except queue.Empty:
+                break
+            if nxt is None:
+                self.q.put(None)
+                break
+            batch.append(nxt)
+        return batch
+
+    def _loop(self) -> None:
+        raw = self.db.engine.raw_connection()  # the pool's connection, with the SQLite pragmas
+        try:
+            while (batch := self._take()) is not None:
+                raw = self._commit(raw, batch)
+        finally:
+            raw.close()
+
+    def _commit(self, raw: Any, batch: list[_Job]) -> Any:
+        ok: list[_Job] = []
+        try:
+            with self.db._lock:
+                cur = raw.cursor()
+                cur.execute("BEGIN IMMEDIATE")
+                try:
                     for job in batch:
+                        cur.execute("SAVEPOINT gesturelab_job")
                         try:
-                            with conn.begin_nested():
-                                job.result = job.fn(conn)
-                            ok.append(job)
-                        except BaseException as e:  # this job only: its savepoint rolled back
+                            job.result = job.fn(cur)
+                        except BaseException as e:  # this job only: its savepoint rolls back
+                            cur.execute("ROLLBACK TO gesturelab_job")
                             job.error = e
-            except BaseException as e:  # the commit failed: nothing of the batch is stored
-                for job in ok:
-                    job.error = e
+                        else:
+                            ok.append(job)
+                        cur.execute("RELEASE gesturelab_job")
+                    raw.commit()
+                except BaseException:
+                    raw.rollback()
+                    raise
+                finally:
+                    cur.close()
+        except BaseException as e:  # the commit failed: nothing of the batch is stored
+            for job in ok:
+                job.error = e
+            raw.invalidate()  # start the next batch on a fresh connection
+            raw = self.db.engine.raw_connection()
+        finally:
             for job in batch:
                 job.done.set()
+        return raw
 
 
 class Database:
@@ -209,6 +240,9 @@ class Database:
         self._read: Callable[[], Session] = sessionmaker(self.engine, expire_on_commit=False)
         self._write: Callable[[], Session] = sessionmaker(self.write_engine, expire_on_commit=False)
         self._batcher: _Batcher | None = _Batcher(self) if self.url.startswith("sqlite") else None
+        # what a duplicate key raises, through SQLAlchemy or straight from the DB-API (hotsql)
+        self.integrity_errors: tuple[type[BaseException], ...] = (
+            IntegrityError, self.engine.dialect.dbapi.IntegrityError)  # type: ignore[union-attr]
 
     @contextmanager
     def reading(self) -> Iterator[Session]:
@@ -227,8 +261,21 @@ class Database:
         with self._lock, self.write_engine.begin() as conn:
             yield conn
 
-    def run_write(self, fn: Callable[[Connection], T]) -> T:
-        """Run `fn(conn)` in a write transaction and return its result once committed.
+    @contextmanager
+    def read_cursor(self) -> Iterator[Any]:
+        """A DB-API cursor on a pooled connection, for the prepared hot-path reads (hotsql)."""
+        raw = self.engine.raw_connection()
+        try:
+            cur = raw.cursor()
+            try:
+                yield cur
+            finally:
+                cur.close()
+        finally:
+            raw.close()  # back to the pool, which rolls back whatever a PostgreSQL read opened
+
+    def run_write(self, fn: Callable[[Any], T]) -> T:
+        """Run `fn(cursor)` (a DB-API cursor) in a write transaction; return its result once committed.
 
         On SQLite the hot path goes through one writer thread that commits a batch of such
         functions in one transaction (group commit; each in its own savepoint, so one failing
@@ -237,7 +284,11 @@ class Database:
         """
         if self._batcher is None:
             with self.write_conn() as conn:
-                return fn(conn)
+                cur = conn.connection.cursor()
+                try:
+                    return fn(cur)
+                finally:
+                    cur.close()
         return self._batcher.submit(fn)
 
     def dispose(self) -> None:

@@ -10,12 +10,12 @@ from __future__ import annotations
 import secrets
 from dataclasses import dataclass, field
 from datetime import datetime, timedelta
-from typing import Any
+from typing import Any, NamedTuple
 
-from sqlalchemy import Connection, bindparam, func, insert, select, update
-from sqlalchemy.exc import IntegrityError
+from sqlalchemy import func, select, update
 from sqlalchemy.orm import Session
 
+from . import hotsql
 from .assign import plan_trials
 from .config import StudyConfig
 from .db import Database
@@ -37,8 +37,10 @@ class State:
     # the app runs): the answer options and each clip's description.
     options_json: list[dict[str, Any]] = field(init=False, repr=False)
     clips_json: dict[tuple[str, str], dict[str, Any]] = field(init=False, repr=False)
+    sql: hotsql.Statements = field(init=False, repr=False)  # the hot path's prepared statements
 
     def __post_init__(self) -> None:
+        self.sql = hotsql.Statements(self.db.engine.dialect)
         self.options_json = [o.as_json() for o in self.cfg.options]
         self.clips_json = {}
         for cid, c in self.manifest.clips.items():
@@ -75,15 +77,6 @@ def set_paused(state: State, paused: bool) -> None:
         s.execute(update(Study).where(Study.id == state.study_id).values(paused=paused))
 
 
-def expire_reservations(s: Session, state: State, now: datetime) -> int:
-    """Active runs not seen within the reservation timeout become abandoned and free their slot."""
-    res = s.execute(update(Participant)
-                    .where(Participant.study_id == state.study_id, Participant.status == "active",
-                           Participant.reserved_until < now)
-                    .values(status="abandoned", held_slot=None))
-    return int(res.rowcount or 0)
-
-
 def _clean(value: Any, name: str, limit: int = 128) -> str | None:
     if value is None or value == "":
         return None
@@ -102,47 +95,48 @@ def create_participant(state: State, body: Any, bearer: str | None, user_agent: 
     ext = _clean(body.get("external_id"), "external_id")
     study_ext = _clean(body.get("study_id"), "study_id")
     session_ext = _clean(body.get("session_id"), "session_id")
-    now = utcnow()
+    sql, sid = state.sql, state.study_id
+
+    def create(cur: Any) -> tuple[int, dict[str, Any]]:
+        now = utcnow()
+        if ext is not None:
+            old = sql.participant_by_external.run(cur, {"study_id": sid, "external_id": ext}).fetchone()
+            if old is not None:
+                if bearer and secrets.compare_digest(hash_token(bearer), old[1]):
+                    _touch_core(cur, state, _Who(old[0], old[2], old[3], old[4], True), now)
+                    return 200, {"participant_id": old[0], "token": bearer, "resumed": True}
+                raise ApiError(409, "already_started",
+                               f"a run for external_id {ext!r} exists; continue it in the browser "
+                               "where it was started (its token is required to resume)")
+        if sql.study_paused.run(cur, {"study_id": sid}).fetchone()[0]:
+            raise ApiError(503, "paused", "the study is paused; please try again later")
+        sql.expire_reservations.run(cur, {"study_id": sid, "active": "active", "now": now,
+                                          "v_abandoned": "abandoned", "v_none": None})
+        if sql.count_held.run(cur, {"study_id": sid}).fetchone()[0] >= state.cfg.target_participants:
+            raise ApiError(503, "study_full", "the study has all the participants it needs")
+        slot = int(sql.first_free_slot.run(cur, {"study_id": sid}).fetchone()[0])
+        token, pid = new_token(), secrets.token_hex(8)
+        seed = secrets.randbelow(2**31 - 1)
+        sql.insert_participant.run(cur, {
+            "v_id": pid, "v_study_id": sid, "v_external_id": ext, "v_study_ext": study_ext,
+            "v_session_ext": session_ext, "v_token_hash": hash_token(token), "v_seed": seed, "v_slot": slot,
+            "v_held_slot": slot, "v_status": "active", "v_n_options": state.cfg.n_options, "v_created_at": now,
+            "v_last_seen_at": now, "v_reserved_until": now + state.timeout,
+            "v_user_agent": (user_agent or "")[:512] or None})
+        sql.insert_trial.run_many(cur, [
+            {"v_id": secrets.token_hex(10), "v_participant_id": pid, "v_index": i, "v_kind": t.kind,
+             "v_pair_id": t.pair_id, "v_base": t.base, "v_swapped": t.swapped, "v_left_role": t.left_role,
+             "v_clip_a": t.clip_a, "v_clip_b": t.clip_b, "v_true_dimension": t.true_dimension,
+             "v_true_direction": t.true_direction, "v_magnitude": t.magnitude,
+             "v_expected_dimension": t.expected_dimension, "v_expected_direction": t.expected_direction,
+             "v_video_failed": False, "v_replaces": None}
+            for i, t in enumerate(plan_trials(state.cfg, state.manifest, slot, seed))])
+        return 201, {"participant_id": pid, "token": token}
+
     for _attempt in range(20):
         try:
-            with state.db.writing() as s:
-                if ext is not None:
-                    old = s.scalar(select(Participant).where(Participant.study_id == state.study_id,
-                                                             Participant.external_id == ext))
-                    if old is not None:
-                        if bearer and secrets.compare_digest(hash_token(bearer), old.token_hash):
-                            _touch(s, state, old, now)
-                            return 200, {"participant_id": old.id, "token": bearer, "resumed": True}
-                        raise ApiError(409, "already_started",
-                                       f"a run for external_id {ext!r} exists; continue it in the browser "
-                                       "where it was started (its token is required to resume)")
-                if s.scalar(select(Study.paused).where(Study.id == state.study_id)):
-                    raise ApiError(503, "paused", "the study is paused; please try again later")
-                expire_reservations(s, state, now)
-                held = set(s.scalars(select(Participant.held_slot).where(
-                    Participant.study_id == state.study_id, Participant.held_slot.is_not(None))))
-                if len(held) >= state.cfg.target_participants:
-                    raise ApiError(503, "study_full", "the study has all the participants it needs")
-                slot = next(i for i in range(len(held) + 1) if i not in held)
-                token = new_token()
-                seed = secrets.randbelow(2**31 - 1)
-                p = Participant(id=secrets.token_hex(8), study_id=state.study_id, external_id=ext,
-                                study_ext=study_ext, session_ext=session_ext,
-                                token_hash=hash_token(token), seed=seed, slot=slot, held_slot=slot,
-                                status="active", n_options=state.cfg.n_options, created_at=now,
-                                last_seen_at=now, reserved_until=now + state.timeout,
-                                user_agent=(user_agent or "")[:512] or None)
-                s.add(p)
-                s.flush()
-                for i, t in enumerate(plan_trials(state.cfg, state.manifest, slot, seed)):
-                    s.add(Trial(id=secrets.token_hex(10), participant_id=p.id, index=i, kind=t.kind,
-                                pair_id=t.pair_id, base=t.base, swapped=t.swapped,
-                                left_role=t.left_role, clip_a=t.clip_a, clip_b=t.clip_b,
-                                true_dimension=t.true_dimension, true_direction=t.true_direction,
-                                magnitude=t.magnitude, expected_dimension=t.expected_dimension,
-                                expected_direction=t.expected_direction))
-                return 201, {"participant_id": p.id, "token": token}
-        except IntegrityError:
+            return state.db.run_write(create)
+        except state.db.integrity_errors:
             continue  # another request took the slot or the external id first: look again
     raise ApiError(503, "busy", "could not reserve a place in the design; please retry")
 
@@ -206,20 +200,6 @@ def trial_json(state: State, t: Any, position: int, total: int, n_practice: int)
     return d
 
 
-_P = Participant.__table__
-_T = Trial.__table__
-_R = Response.__table__
-# The token's participant with its whole list and answers, in ONE query: everything next/answer
-# need (a participant without trials still gives one row, its trial columns NULL).
-_PLIST = (select(_P.c.id.label("p_id"), _P.c.status, _P.c.slot, _P.c.held_slot, _P.c.study_id, _P.c.reserved_until,
-                 _T.c.id, _T.c.kind, _T.c.clip_a, _T.c.clip_b, _T.c.left_role, _T.c.true_dimension,
-                 _T.c.true_direction, _T.c.expected_dimension, _T.c.expected_direction, _T.c.video_failed,
-                 _R.c.trial_id.label("r_id"), _R.c.dimension.label("r_dim"), _R.c.direction.label("r_dir"))
-          .select_from(_P.outerjoin(_T, _T.c.participant_id == _P.c.id).outerjoin(_R, _R.c.trial_id == _T.c.id))
-          .where(_P.c.token_hash == bindparam("h"), _P.c.study_id == bindparam("sid"))
-          .order_by(_T.c.index))
-
-
 @dataclass(frozen=True)
 class _Who:
     """The authenticated participant's columns the hot paths use."""
@@ -228,73 +208,92 @@ class _Who:
     status: str
     slot: int
     held_slot: int | None
-    study_id: int
-    reserved_until: datetime
+    stale: bool          # the reservation is due for extending (see _fresh_until)
 
 
-def _auth_core(conn: Connection, state: State, bearer: str | None, participant_id: str | None = None
-               ) -> tuple[_Who, list[Any]]:
-    """(participant, its trials in order with their answers) for a bearer token, in one round trip.
+class _Row(NamedTuple):
+    """One trial of the participant's list with its answer (r_id None while unanswered).
 
-    Trial rows have attribute access: id, kind, clips, truth, video_failed, r_id/r_dim/r_dir.
-    """
+    A NamedTuple, not a dataclass: 28 of these are built per request."""
+
+    id: str
+    kind: str
+    clip_a: str
+    clip_b: str
+    left_role: str
+    true_dimension: str | None
+    true_direction: int | None
+    expected_dimension: str | None
+    expected_direction: int | None
+    video_failed: int           # 0/1 on SQLite, bool on PostgreSQL: read it as a truth value
+    r_id: str | None
+    r_dim: str | None
+    r_dir: int | None
+
+
+def _fresh_until(state: State, now: datetime) -> datetime:
+    """Reservations are extended at most every minute (or tenth of the timeout), so most reads
+    stay reads: one ending before this instant is stale."""
+    return now + state.timeout - min(timedelta(seconds=60), state.timeout / 10)
+
+
+def _auth_core(cur: Any, state: State, bearer: str | None, now: datetime, participant_id: str | None = None
+               ) -> tuple[_Who, list[_Row]]:
+    """(participant, its trials in order with their answers) for a bearer token, in one query."""
     if not bearer:
         raise ApiError(401, "unauthorized", "send Authorization: Bearer <token>")
-    rows = conn.execute(_PLIST, {"h": hash_token(bearer), "sid": state.study_id}).all()
+    sql = state.sql
+    rows = sql.participant_trials.run(cur, {"token_hash": hash_token(bearer), "study_id": state.study_id,
+                                            "fresh": _fresh_until(state, now)}).fetchall()
     if not rows:
         raise ApiError(401, "unauthorized", "unknown or revoked token")
     r0 = rows[0]
-    p = _Who(r0.p_id, r0.status, r0.slot, r0.held_slot, r0.study_id, r0.reserved_until)
+    p = _Who(r0[0], r0[1], r0[2], r0[3], r0[1] == "abandoned" or bool(r0[4]))
     if participant_id is not None and p.id != participant_id:
-        exists = conn.execute(select(_P.c.id).where(_P.c.id == participant_id)).first() is not None
-        if exists:
+        if sql.participant_exists.run(cur, {"pid": participant_id}).fetchone() is not None:
             raise ApiError(403, "forbidden", "this token belongs to another participant")
         raise ApiError(404, "not_found", f"no participant {participant_id!r}")
-    return p, [r for r in rows if r.id is not None]
+    make = _Row._make
+    return p, [make(r[5:]) for r in rows if r[5] is not None]
 
 
-def _stale(state: State, p: Any, now: datetime) -> bool:
-    """Reservations are extended at most every TOUCH_EVERY, so most reads stay reads."""
-    every = min(timedelta(seconds=60), state.timeout / 10)
-    return p.status == "abandoned" or p.reserved_until < now + state.timeout - every
+def _slot_taken(cur: Any, state: State, slot: int) -> bool:
+    return bool(state.sql.slot_taken.run(cur, {"study_id": state.study_id, "slot": slot}).fetchone()[0])
 
 
-def _touch_core(conn: Connection, state: State, p: Any, now: datetime) -> None:
-    vals: dict[str, Any] = {"last_seen_at": now, "reserved_until": now + state.timeout}
+def _touch_core(cur: Any, state: State, p: _Who, now: datetime) -> None:
+    """Extend the reservation; an abandoned run that comes back re-takes its slot if still free."""
+    vals: dict[str, Any] = {"pid": p.id, "v_now": now, "v_until": now + state.timeout}
     if p.status == "abandoned":
-        taken = conn.execute(select(func.count()).select_from(_P).where(
-            _P.c.study_id == p.study_id, _P.c.held_slot == p.slot)).scalar()
-        vals["status"] = "active"
-        vals["held_slot"] = None if taken else p.slot
-    conn.execute(update(_P).where(_P.c.id == p.id).values(**vals))
+        state.sql.revive.run(cur, {**vals, "v_status": "active",
+                                   "v_held": None if _slot_taken(cur, state, p.slot) else p.slot})
+    else:
+        state.sql.touch.run(cur, vals)
 
 
-def _complete_core(conn: Connection, p: Any, now: datetime) -> None:
-    vals: dict[str, Any] = {"status": "completed", "completed_at": now}
-    if p.held_slot is None:
-        taken = conn.execute(select(func.count()).select_from(_P).where(
-            _P.c.study_id == p.study_id, _P.c.held_slot == p.slot)).scalar()
-        vals["held_slot"] = None if taken else p.slot
-    conn.execute(update(_P).where(_P.c.id == p.id).values(**vals))
+def _complete_core(cur: Any, state: State, p: _Who, now: datetime) -> None:
+    vals: dict[str, Any] = {"pid": p.id, "v_now": now, "v_status": "completed"}
+    if p.held_slot is None:  # an abandoned run finishing late gets its slot back if it is free
+        state.sql.complete_reclaim.run(cur, {**vals, "v_held": None if _slot_taken(cur, state, p.slot) else p.slot})
+    else:
+        state.sql.complete.run(cur, vals)
 
 
 def next_trial(state: State, bearer: str | None, participant_id: str) -> dict[str, Any]:
     """The first unanswered trial (read-only unless the reservation needs extending)."""
     now = utcnow()
-    with state.db.engine.connect() as conn:
-        p, trials = _auth_core(conn, state, bearer, participant_id)
+    with state.db.read_cursor() as cur:
+        p, trials = _auth_core(cur, state, bearer, now, participant_id)
     if p.status == "returned":
         raise ApiError(409, "returned", "this run was returned and cannot continue")
     live = [t for t in trials if not t.video_failed]
     pending = [t for t in live if t.r_id is None]
     if not pending:
         if p.status != "completed":
-            with state.db.write_conn() as conn:
-                _complete_core(conn, p, now)
+            state.db.run_write(lambda cur: _complete_core(cur, state, p, now))
         return {"done": True, "completion_code": state.cfg.completion_code, "redirect_url": _redirect(state)}
-    if _stale(state, p, now):
-        with state.db.write_conn() as conn:
-            _touch_core(conn, state, p, now)
+    if p.stale:
+        state.db.run_write(lambda cur: _touch_core(cur, state, p, now))
     t = pending[0]
     n_practice = sum(1 for x in live if x.kind == "practice")
     d = trial_json(state, t, live.index(t), len(live), n_practice)
@@ -373,9 +372,6 @@ def _same(r: Response, a: dict[str, Any]) -> bool:
     return r.dimension == a["dimension"] and r.direction == a["direction"]
 
 
-_COUNT_ANSWERS = select(func.count()).select_from(_R).where(_R.c.participant_id == bindparam("pid"))
-
-
 def submit_response(state: State, bearer: str | None, trial_id: str, body: Any) -> tuple[int, dict[str, Any]]:
     """Store an answer: idempotent for the same answer, 409 for a different one or out of order.
 
@@ -385,10 +381,12 @@ def submit_response(state: State, bearer: str | None, trial_id: str, body: Any) 
     server threads share one SQLite file (bench/app.py).
     """
     answer = validate_answer(state.cfg, body)
+    values = {f"v_{k}": answer[k] for k in hotsql.ANSWER_COLUMNS}
+    sql = state.sql
     for _attempt in range(5):
         now = utcnow()
-        with state.db.engine.connect() as conn:
-            p, trials = _auth_core(conn, state, bearer)
+        with state.db.read_cursor() as cur:
+            p, trials = _auth_core(cur, state, bearer, now)
         if p.status == "returned":
             raise ApiError(409, "returned", "this run was returned and cannot continue")
         t = next((x for x in trials if x.id == trial_id), None)
@@ -405,23 +403,23 @@ def submit_response(state: State, bearer: str | None, trial_id: str, body: Any) 
             raise ApiError(409, "not_current", "answer the trials in order: this is not the current trial")
         n_answered = sum(1 for x in trials if x.r_id is not None)
         last = len(pending) == 1
+        row = {**values, "v_trial_id": t.id, "v_pid": p.id, "v_now": now, "v_failed": False}
 
-        def write(conn: Connection, p: Any = p, t: Any = t, now: datetime = now, last: bool = last,
-                  n_answered: int = n_answered) -> None:
-            if conn.execute(_COUNT_ANSWERS, {"pid": p.id}).scalar() != n_answered:
+        def write(cur: Any, p: _Who = p, now: datetime = now, last: bool = last, n_answered: int = n_answered,
+                  row: dict[str, Any] = row) -> None:
+            if sql.count_answers.run(cur, {"pid": p.id}).fetchone()[0] != n_answered:
                 raise _Changed
-            conn.execute(insert(_R).values(trial_id=t.id, participant_id=p.id, answered_at=now,
-                                           video_failed=False, **answer))
+            sql.insert_answer.run(cur, row)
             if last:
-                _complete_core(conn, p, now)
-            elif _stale(state, p, now):
-                _touch_core(conn, state, p, now)
+                _complete_core(cur, state, p, now)
+            elif p.stale:
+                _touch_core(cur, state, p, now)
 
         try:
             state.db.run_write(write)
         except _Changed:
             continue  # another answer of this participant landed in between: look again
-        except IntegrityError:
+        except state.db.integrity_errors:
             continue  # the same trial was answered concurrently: the next pass compares
         return 201, {"trial_id": trial_id, "stored": True, **_feedback(state, t, answer)}
     raise ApiError(503, "busy", "the answer could not be stored; please retry")

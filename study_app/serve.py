@@ -1,7 +1,13 @@
-"""Production serving with waitress (a pure-Python multi-threaded WSGI server that runs anywhere).
+"""Production serving: gunicorn (gthread workers) on POSIX, waitress anywhere and in-process.
 
-`make_server` is the building block for tests and the benchmark (start in a thread, close later);
-`run` blocks, as `gesturelab serve` wants.
+`gesturelab serve` runs `run`, which blocks. Its default is gunicorn with several worker processes
+of a few threads each: one Python process uses one core whatever its thread count, and with 200
+participants at once bench/app.py measured on 2 cores (SQLite, 4 processes x 2 threads)
+gunicorn ~610 answers/s capacity and p95 14 ms at 340 answers/s offered, waitress ~520 answers/s
+and p95 43 ms; one waitress process with 8 threads managed under 100 answers/s (its main loop
+rescans every open connection on each wake and competes for the GIL). waitress stays for what
+gunicorn cannot do: serving from a thread of the current process (`make_server`,
+`start_in_thread`: the tests, `gesturelab demo`) and platforms without fork.
 """
 
 from __future__ import annotations
@@ -56,14 +62,67 @@ def stop(server: Any) -> None:
         th.join(timeout=5)
 
 
-def run(app: Flask, host: str = "127.0.0.1", port: int = 5000, threads: int = 8, workers: int = 1) -> None:
-    """Serve `app` with waitress until interrupted.
+SERVERS = ("gunicorn", "waitress")
 
-    workers > 1 forks that many waitress processes sharing one listening socket (POSIX only):
-    one Python process uses one core, whatever its thread count. Each worker opens its own
-    database connections; SQLite writers are serialised across them by a lock file. The login
-    rate limit then counts per worker.
+
+def default_server() -> str:
+    """gunicorn where it can run (it forks: POSIX), else waitress."""
+    return "gunicorn" if hasattr(os, "fork") else "waitress"
+
+
+def default_workers() -> int:
+    """Two processes per core, at most 8 (bench/app.py: 4 on 2 cores beat 2 and 3)."""
+    return max(1, min(8, 2 * (os.cpu_count() or 1)))
+
+
+def run(app: Flask, host: str = "127.0.0.1", port: int = 5000, threads: int = 2, workers: int = 1,
+        server: str | None = None, log_level: str = "info") -> None:
+    """Serve `app` until interrupted, with `workers` processes of `threads` threads each.
+
+    The processes are forked from this one after the app was built, share one listening socket,
+    and each opens its own database connections; SQLite writers are serialised across them by a
+    lock file. The login rate limit then counts per process.
     """
+    server = server or default_server()
+    if server not in SERVERS:
+        raise ValueError(f"unknown server {server!r}; expected one of {', '.join(SERVERS)}")
+    if server == "gunicorn":
+        _run_gunicorn(app, host, port, threads, workers, log_level)
+        return
+    _run_waitress(app, host, port, threads, workers)
+
+
+def _after_fork(app: Flask) -> None:
+    """In a freshly forked worker: no database connection may cross the fork."""
+    app.extensions["gesturelab"].db.engine.dispose(close=False)
+
+
+def _run_gunicorn(app: Flask, host: str, port: int, threads: int, workers: int, log_level: str) -> None:
+    from gunicorn.app.base import BaseApplication
+
+    options = {
+        "bind": f"[{host}]:{port}" if ":" in host else f"{host}:{port}",
+        "workers": workers, "threads": threads, "worker_class": "gthread",
+        "keepalive": 5,              # a participant's next request comes within seconds
+        "backlog": 2048, "worker_connections": 1000,
+        "timeout": 60, "graceful_timeout": 10,
+        "loglevel": log_level, "accesslog": None,  # no access log: URLs carry participant ids
+        "post_fork": lambda _arbiter, _worker: _after_fork(app),
+        "proc_name": "gesturelab",
+    }
+
+    class _Gunicorn(BaseApplication):  # type: ignore[misc]
+        def load_config(self) -> None:
+            for key, value in options.items():
+                self.cfg.set(key, value)
+
+        def load(self) -> Flask:
+            return app
+
+    _Gunicorn().run()
+
+
+def _run_waitress(app: Flask, host: str, port: int, threads: int, workers: int) -> None:
     if workers <= 1:
         make_server(app, host, port, threads).run()
         return

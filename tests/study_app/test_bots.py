@@ -24,7 +24,10 @@ def test_bots_complete_and_answer_with_the_given_accuracy(served: Any, db_url: s
     assert all(r["correct"] == 0 for r in tests if r["true_dimension"] == "tmp")
     assert all(r["correct"] == 1 for r in rows if r["kind"] in ("catch", "attention"))
     assert {r["participant_status"] for r in rows} == {"completed"}
-    assert all(len(r["latencies_ms"]) == r["answers"] for r in res)
+    assert all(len(r["latencies_ms"]) == r["answers"] == len(r["acked_at"]) for r in res)
+    for r in res:  # acknowledgement times are wall-clock, in order, inside the participant's run
+        assert r["acked_at"] == sorted(r["acked_at"])
+        assert r["first_trial_at"] <= r["acked_at"][0] <= r["acked_at"][-1] <= r["done_at"]
 
 
 def test_bots_without_the_oracle_still_finish(served: Any, db_url: str) -> None:
@@ -41,8 +44,10 @@ def test_bad_arguments() -> None:
 
 
 @pytest.mark.slow
-def test_gesturelab_serve_with_two_workers(stimuli_dir: Any, db_url: str, tmp_path: Any) -> None:
-    """The real command, two forked waitress processes on one port, bots through it: nothing lost."""
+@pytest.mark.parametrize("server", ["gunicorn", "waitress"])
+def test_gesturelab_serve_with_two_workers(stimuli_dir: Any, db_url: str, tmp_path: Any, server: str) -> None:
+    """The real command, two forked server processes on one port, bots through it: nothing lost,
+    and SIGTERM stops the server and its workers cleanly."""
     import os
     import signal
     import socket
@@ -57,7 +62,8 @@ def test_gesturelab_serve_with_two_workers(stimuli_dir: Any, db_url: str, tmp_pa
         port = s.getsockname()[1]
     env = dict(os.environ, GESTURELAB_ALLOW_BOTS="1")
     proc = subprocess.Popen([sys.executable, "-m", "gesturelab.cli", "serve", "--stimuli", str(stimuli_dir),
-                             "--db", db_url, "--port", str(port), "--threads", "3", "--workers", "2"],
+                             "--db", db_url, "--port", str(port), "--threads", "3", "--workers", "2",
+                             "--server", server],
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, cwd=tmp_path)
     try:
         for _ in range(100):
@@ -70,9 +76,23 @@ def test_gesturelab_serve_with_two_workers(stimuli_dir: Any, db_url: str, tmp_pa
         assert all(r["completion_code"] == "GESTURELAB" for r in res)
         rows = export_rows(db_url)
         assert len(rows) == len({r["trial_id"] for r in rows}) == sum(r["answers"] for r in res)
+        assert f"serving with {server}: 2 process(es) x 3 thread(s)" in _read_some(proc)
     finally:
         proc.send_signal(signal.SIGTERM)
-        proc.wait(timeout=15)
+        out = proc.communicate(timeout=20)[0].decode()
+    assert proc.returncode == 0, out
+    with pytest.raises(requests.ConnectionError):  # nothing listens any more: the workers are gone too
+        requests.get(f"http://127.0.0.1:{port}/healthz", timeout=2)
+
+
+def _read_some(proc: Any) -> str:
+    """What the server printed so far (its stdout is a pipe; read without blocking)."""
+    import os
+
+    os.set_blocking(proc.stdout.fileno(), False)
+    data = proc.stdout.read() or b""
+    os.set_blocking(proc.stdout.fileno(), True)
+    return data.decode()
 
 
 def _start_serve(stimuli_dir: Any, db_url: str, cwd: Any) -> tuple[Any, str]:
@@ -89,7 +109,8 @@ def _start_serve(stimuli_dir: Any, db_url: str, cwd: Any) -> tuple[Any, str]:
         port = s.getsockname()[1]
     proc = subprocess.Popen([sys.executable, "-m", "gesturelab.cli", "serve", "--stimuli", str(stimuli_dir),
                              "--db", db_url, "--port", str(port), "--threads", "4"],
-                            env=dict(os.environ), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=cwd)
+                            env=dict(os.environ), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=cwd,
+                            start_new_session=True)  # its own process group: the kill reaches every worker
     url = f"http://127.0.0.1:{port}"
     for _ in range(100):
         try:
@@ -97,7 +118,9 @@ def _start_serve(stimuli_dir: Any, db_url: str, cwd: Any) -> tuple[Any, str]:
                 return proc, url
         except requests.ConnectionError:
             time.sleep(0.1)
-    proc.kill()
+    import signal
+
+    os.killpg(proc.pid, signal.SIGKILL)
     raise AssertionError("server did not start")
 
 
@@ -138,7 +161,10 @@ def test_no_acknowledged_answer_lost_when_the_server_is_killed(stimuli_dir: Any,
     import time
 
     time.sleep(0.6)
-    proc.kill()  # SIGKILL: no clean shutdown
+    import os
+    import signal
+
+    os.killpg(proc.pid, signal.SIGKILL)  # the arbiter and all its workers, no clean shutdown
     proc.wait()
     stop.set()
     for th in ths:
@@ -157,5 +183,5 @@ def test_no_acknowledged_answer_lost_when_the_server_is_killed(stimuli_dir: Any,
                 assert nxt["trial"]["index"] == len(mine)
                 assert nxt["trial"]["trial_id"] not in stored
     finally:
-        proc2.kill()
+        os.killpg(proc2.pid, signal.SIGKILL)
         proc2.wait()

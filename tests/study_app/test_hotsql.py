@@ -1,0 +1,160 @@
+"""The hot path's prepared SQL (study_app/hotsql.py) and the group-commit writer, on both databases:
+what it writes reads back through the ORM exactly, reservations are extended only when due, the
+first free design row is the smallest one nobody holds, and one failing job of a batch rolls back
+alone."""
+
+from __future__ import annotations
+
+import threading
+from datetime import datetime, timedelta
+from typing import Any
+
+import pytest
+from sqlalchemy import bindparam, create_engine, select, update
+
+from study_app import hotsql
+from study_app.models import Participant, Response, Study, utcnow
+
+
+@pytest.mark.parametrize("url", ["sqlite://", "postgresql+psycopg2://u@localhost/db"])
+def test_every_hot_statement_compiles_with_named_binds_only(url: str) -> None:
+    dialect = create_engine(url).dialect
+    st = hotsql.Statements(dialect)
+    for name, prep in vars(st).items():
+        assert prep.names, name  # every statement takes values, none is built with literals
+        assert all(not n.startswith("%(") for n in prep.names), name
+    # SQLite stores DateTime as text: the bind processor formats it, the same as the ORM does
+    if url.startswith("sqlite"):
+        when = datetime(2026, 12, 12, 21, 45, 3, 120)
+        p = st.touch.params({"pid": "x", "v_now": when, "v_until": when})
+        assert p == ("2026-12-12 21:45:03.000120", "2026-12-12 21:45:03.000120", "x")
+
+
+def test_prepare_refuses_literals_and_expanding_binds() -> None:
+    dialect = create_engine("sqlite://").dialect
+    table = Participant.__table__
+    with pytest.raises(ValueError, match="fixed value"):
+        hotsql.prepare(select(table.c.id).where(table.c.slot == 3), dialect)
+    with pytest.raises(ValueError, match="expanding"):
+        hotsql.prepare(select(table.c.id).where(table.c.id.in_(bindparam("ids", expanding=True))), dialect)
+
+
+def test_an_answer_written_by_the_hot_path_reads_back_through_the_orm(app: Any, client: Any, helpers: Any) -> None:
+    pid, h = helpers.new_participant(client)
+    t = client.get(f"/api/v1/participants/{pid}/next", headers=h).get_json()["trial"]
+    before = utcnow()
+    body = {"dimension": "spc", "direction": -1, "rt_ms": 1234, "replays_a": 1, "replays_b": 0,
+            "watch_coverage": 0.975, "blur_count": 2, "screen_width": 1280, "screen_height": 800}
+    assert client.post(f"/api/v1/trials/{t['trial_id']}/response", json=body, headers=h).status_code == 201
+    with app.extensions["gesturelab"].db.reading() as s:
+        r = s.get(Response, t["trial_id"])
+        assert r is not None and r.participant_id == pid
+        assert {k: getattr(r, k) for k in body} == body
+        assert r.video_failed is False
+        assert isinstance(r.answered_at, datetime)
+        assert before - timedelta(seconds=1) <= r.answered_at <= utcnow() + timedelta(seconds=1)
+        p = s.get(Participant, pid)
+        assert p.status == "active" and p.held_slot == p.slot == 0
+
+
+def _set_reservation(app: Any, pid: str, until: datetime, seen: datetime) -> None:
+    with app.extensions["gesturelab"].db.writing() as s:
+        s.execute(update(Participant).where(Participant.id == pid).values(reserved_until=until, last_seen_at=seen))
+
+
+def _reservation(app: Any, pid: str) -> tuple[datetime, datetime]:
+    with app.extensions["gesturelab"].db.reading() as s:
+        p = s.get(Participant, pid)
+        return p.reserved_until, p.last_seen_at
+
+
+def test_reservation_is_extended_only_when_due(app: Any, client: Any, helpers: Any) -> None:
+    st = app.extensions["gesturelab"]
+    pid, h = helpers.new_participant(client)
+    old_seen = utcnow() - timedelta(minutes=5)
+    fresh = utcnow() + st.timeout  # just extended: a read must stay a read
+    _set_reservation(app, pid, fresh, old_seen)
+    assert client.get(f"/api/v1/participants/{pid}/next", headers=h).status_code == 200
+    assert _reservation(app, pid) == (fresh, old_seen)
+    due = utcnow() + st.timeout - timedelta(minutes=2)  # older than the refresh step (<= 60 s)
+    _set_reservation(app, pid, due, old_seen)
+    t0 = utcnow()
+    t = client.get(f"/api/v1/participants/{pid}/next", headers=h).get_json()["trial"]
+    until, seen = _reservation(app, pid)
+    assert seen >= t0 - timedelta(seconds=1) and until >= t0 + st.timeout - timedelta(seconds=1)
+    # and an answer on a due reservation extends it in the same transaction
+    _set_reservation(app, pid, due, old_seen)
+    client.post(f"/api/v1/trials/{t['trial_id']}/response", headers=h,
+                json={"dimension": None, "direction": None, "rt_ms": 900})
+    assert _reservation(app, pid)[1] >= t0 - timedelta(seconds=1)
+
+
+@pytest.mark.parametrize("held, free", [((), 0), ((0,), 1), ((0, 1, 3), 2), ((1, 2), 0), ((0, 1, 2), 3),
+                                        ((0, 2, 4, 5), 1)])
+def test_first_free_slot_is_the_smallest_row_nobody_holds(app: Any, held: tuple[int, ...], free: int) -> None:
+    st = app.extensions["gesturelab"]
+    now = utcnow()
+    with st.db.writing() as s:
+        for i, slot in enumerate(held):
+            s.add(Participant(id=f"p{i}", study_id=st.study_id, token_hash=f"h{i}", seed=0, slot=slot,
+                              held_slot=slot, status="active", n_options=12, reserved_until=now))
+        # a participant who does not hold its row does not block it
+        s.add(Participant(id="gone", study_id=st.study_id, token_hash="hg", seed=0, slot=free,
+                          held_slot=None, status="abandoned", n_options=12, reserved_until=now))
+        other = Study(name="another study")
+        s.add(other)
+        s.flush()  # rows of another study do not count either
+        s.add(Participant(id="elsewhere", study_id=other.id, token_hash="he", seed=0, slot=free,
+                          held_slot=free, status="active", n_options=12, reserved_until=now))
+    with st.db.read_cursor() as cur:
+        got = st.sql.first_free_slot.run(cur, {"study_id": st.study_id}).fetchone()[0]
+        n = st.sql.count_held.run(cur, {"study_id": st.study_id}).fetchone()[0]
+    assert (got, n) == (free, len(held))
+
+
+def test_a_failing_job_in_a_batch_rolls_back_alone(app: Any) -> None:
+    """Jobs queued while the write lock is held are committed together; the one that fails (a
+    duplicate key after its first insert) leaves nothing behind, the others are all stored."""
+    db = app.extensions["gesturelab"].db
+    cols = Study.__table__.c
+    sql = hotsql.prepare(Study.__table__.insert().values(
+        name=bindparam("name", type_=cols.name.type), paused=bindparam("paused", type_=cols.paused.type),
+        created_at=bindparam("at", type_=cols.created_at.type)), db.engine.dialect)
+
+    def job(names: list[str]) -> Any:
+        def fn(cur: Any) -> str:
+            for n in names:
+                sql.run(cur, {"name": n, "paused": False, "at": utcnow()})
+            return names[0]
+        return fn
+
+    jobs = {f"ok{i}": job([f"ok{i}"]) for i in range(8)}
+    jobs["bad"] = job(["partial", "ok0-dup", "ok0-dup"])  # its second row violates the unique name
+    results: dict[str, Any] = {}
+
+    def submit(key: str) -> None:
+        try:
+            results[key] = db.run_write(jobs[key])
+        except BaseException as e:  # noqa: BLE001 - recorded for the assertions
+            results[key] = e
+
+    if db._batcher is not None:
+        db._batcher._ensure()
+        with db._lock:  # the writer waits for the lock: every job joins the same batch
+            ths = [threading.Thread(target=submit, args=(k,)) for k in jobs]
+            for th in ths:
+                th.start()
+            while db._batcher.q.qsize() < len(jobs) - 1:
+                threading.Event().wait(0.01)
+    else:
+        ths = [threading.Thread(target=submit, args=(k,)) for k in jobs]
+        for th in ths:
+            th.start()
+    for th in ths:
+        th.join()
+    assert isinstance(results["bad"], db.integrity_errors)
+    assert all(results[f"ok{i}"] == f"ok{i}" for i in range(8))
+    with db.reading() as s:
+        names = set(s.scalars(select(Study.name)))
+    assert {f"ok{i}" for i in range(8)} <= names
+    assert "partial" not in names and "ok0-dup" not in names
