@@ -84,6 +84,30 @@ def position_bias(df: pd.DataFrame) -> tuple[pd.DataFrame, dict[str, dict[str, f
     return pd.DataFrame(rows, columns=["factor", "level", "n", "correct", "rate"]), tests
 
 
+def side_streaks(df: pd.DataFrame) -> pd.Series:
+    """Per participant, the longest run of test trials in a row judged "more" on the same side.
+
+    A participant who answers by screen side rather than by what changed gives long runs (the
+    dashboard flags them past the study's ``streak_flag``). Runs follow ``trial_index``; a "no
+    difference" answer ends a run; participants without test answers get 0.
+    """
+    d = ensure_loaded(df)
+    t = _tests_of(d).sort_values(["participant_id", "trial_index"])
+    out = pd.Series(0, index=pd.Index(sorted(d["participant_id"].unique()), name="participant_id"), dtype=np.int64)
+    for pid, g in t.groupby("participant_id", sort=False):
+        direction = g["response_direction"].to_numpy(dtype=float, na_value=np.nan)  # NaN: "no difference"
+        b_left = g["left_role"].to_numpy() == "B"
+        side = np.where(np.isnan(direction), 0, np.where((direction > 0) == b_left, 1, 2))
+        best = run = 0
+        prev = 0
+        for s_ in side:
+            run = run + 1 if s_ and s_ == prev else (1 if s_ else 0)
+            prev = s_
+            best = max(best, run)
+        out[pid] = best
+    return out
+
+
 def learning_slope(df: pd.DataFrame) -> dict[str, float]:
     """Logistic slope of strict correctness per 10 trials (positive = learning, negative = fatigue)."""
     t = _tests_of(ensure_loaded(df))

@@ -1,17 +1,16 @@
 """Researcher side: login, live dashboard, pause/resume, CSV/JSON download.
 
-Rates and exclusions come from the analysis package (the same code the final analysis runs), so
-the dashboard and the report cannot disagree; until analysis is importable the dashboard shows
-raw counts and says so. Data-quality flags the analysis does not define (left/right streaks,
-video failures) are computed here.
+Every figure about the answers comes from the analysis package run on the export's table (the
+same code as the final report): recognition rates, each participant's catch/attention accuracy,
+speeder fraction and exclusion, and the side streaks. The app adds only what is its own
+bookkeeping: status, answered trials and video failures per participant.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import io
-from collections import Counter, defaultdict
+from collections import defaultdict
 from collections.abc import Callable
 from typing import Any
 
@@ -163,64 +162,36 @@ def download(fmt: str):  # type: ignore[no-untyped-def]
         "Content-Disposition": f"attachment; filename=responses.{fmt}"})
 
 
-def _analysis() -> tuple[Any, Any, Any] | None:
-    try:
-        from analysis.exclude import ExclusionRules, apply_exclusions  # type: ignore[import-not-found]
-        from analysis.recognition import recognition_table  # type: ignore[import-not-found]
-    except Exception:
-        return None
-    return ExclusionRules, apply_exclusions, recognition_table
+FLAG_TEXT = {"catch": "failed catch trials", "attention": "failed attention trials", "speeder": "speeder"}
 
 
-def raw_rates(rows: list[dict[str, Any]], dims: tuple[str, ...]) -> list[dict[str, Any]]:
-    """Per-dimension n / correct / rate over answered test trials (the fallback, strict criterion)."""
-    n: Counter[str] = Counter()
-    c: Counter[str] = Counter()
-    for r in rows:
-        if r["kind"] == "test" and not r["video_failed"] and r["true_dimension"]:
-            n[r["true_dimension"]] += 1
-            c[r["true_dimension"]] += int(r["correct"] or 0)
-    return [{"dimension": d, "n": n[d], "correct": c[d], "rate": (c[d] / n[d]) if n[d] else None}
-            for d in dims]
+def quality_flags(rows: list[dict[str, Any]], flags: Any, streaks: Any, streak_flag: int) -> list[dict[str, Any]]:
+    """One row per participant with answers: the analysis' flags plus the app's own counts.
 
-
-def quality_flags(rows: list[dict[str, Any]], cfg: Any) -> list[dict[str, Any]]:
-    """Per participant: catch accuracy, speeder fraction, longest same-side streak, video failures."""
+    `flags` is analysis.exclude.participant_flags of the rows, `streaks` analysis.diagnostics.
+    side_streaks; a run on one side of `streak_flag` or more is flagged.
+    """
     by: dict[str, list[dict[str, Any]]] = defaultdict(list)
     for r in rows:
         by[r["participant_id"]].append(r)
     out = []
-    ex = cfg.exclusions
     for pid, rs in by.items():
-        catch = [r for r in rs if r["kind"] == "catch" and not r["video_failed"]]
-        tests = [r for r in rs if r["kind"] == "test" and not r["video_failed"]]
-        catch_acc = sum(r["correct"] for r in catch) / len(catch) if catch else None
-        speed = sum(1 for r in tests if r["rt_ms"] is not None and r["rt_ms"] < ex.rt_floor_ms)
-        speed_frac = speed / len(tests) if tests else None
-        longest, run_len, last = 0, 0, None
-        for r in sorted(tests, key=lambda r: r["trial_index"]):
-            if r["response_direction"] is None:
-                run_len, last = 0, None
-                continue
-            role_more = "B" if r["response_direction"] == 1 else "A"
-            side = "left" if role_more == r["left_role"] else "right"
-            run_len = run_len + 1 if side == last else 1
-            last = side
-            longest = max(longest, run_len)
         failures = sum(1 for r in rs if r["video_failed"])
-        flags = []
-        if catch_acc is not None and ex.min_catch_accuracy and catch_acc < ex.min_catch_accuracy:
-            flags.append("failed catch trials")
-        if speed_frac is not None and speed_frac > ex.max_speeder_fraction:
-            flags.append("speeder")
-        if longest >= cfg.streak_flag:
-            flags.append(f"same side {longest} times in a row")
+        f = flags.loc[pid] if pid in flags.index else None
+        longest = int(streaks.get(pid, 0))
+        text = [FLAG_TEXT[c] for c in (f["reasons"].split(";") if f is not None and f["reasons"] else [])
+                if c in FLAG_TEXT]
+        if longest >= streak_flag:
+            text.append(f"same side {longest} times in a row")
         if failures:
-            flags.append(f"{failures} video failure(s)")
+            text.append(f"{failures} video failure(s)")
         out.append({"participant_id": pid, "external_id": rs[0]["external_id"],
                     "status": rs[0]["participant_status"], "answered": sum(1 for r in rs if not r["video_failed"]),
-                    "catch_accuracy": catch_acc, "speeder_fraction": speed_frac, "longest_side_streak": longest,
-                    "video_failures": failures, "flags": flags})
+                    "catch_accuracy": None if f is None else _plain(f["catch_accuracy"]),
+                    "attention_accuracy": None if f is None else _plain(f["attention_accuracy"]),
+                    "speeder_fraction": None if f is None else _plain(f["speeder_fraction"]),
+                    "excluded": bool(f is not None and f["excluded"]),
+                    "longest_side_streak": longest, "video_failures": failures, "flags": text})
     return out
 
 
@@ -241,6 +212,12 @@ def _plain(v: Any) -> Any:
 
 
 def dashboard_data(st: runs.State) -> dict[str, Any]:
+    import pandas as pd
+
+    from analysis.diagnostics import side_streaks
+    from analysis.exclude import apply_exclusions, participant_flags
+    from analysis.recognition import recognition_table
+
     cfg = st.cfg
     with st.db.reading() as s:
         by_status = dict(s.execute(select(Participant.status, func.count()).where(
@@ -252,25 +229,23 @@ def dashboard_data(st: runs.State) -> dict[str, Any]:
     d: dict[str, Any] = {
         "paused": runs.is_paused(st), "target": cfg.target_participants,
         "by_status": {k: int(by_status.get(k, 0)) for k in ("active", "completed", "abandoned", "returned")},
-        "trials_answered": int(answered), "rates": raw_rates(rows, cfg.dimensions),
-        "rates_source": "raw counts (analysis package not available)",
-        "excluded": [], "flags": quality_flags(rows, cfg), "analysis_error": None,
+        "trials_answered": int(answered), "rates": [],
+        "rates_source": "analysis.recognition (all answered test trials, before exclusions)",
+        "excluded": [], "flags": [], "analysis_error": None,
     }
-    an = _analysis()
-    if an is not None and rows:
-        rules_cls, apply_exclusions, recognition_table = an
-        try:
-            import pandas as pd
-
-            df = pd.read_csv(io.StringIO(export.to_csv(rows)))
-            rules = rules_cls.from_mapping(dataclasses.asdict(cfg.exclusions))
-            res = apply_exclusions(df, rules)
-            d["excluded"] = res.log.to_dict("records")
-            tests = df[(df["kind"] == "test") & (df["video_failed"] == 0)]
-            table = recognition_table(tests) if len(tests) else None
-            if table is not None:
-                d["rates"] = [{k: _plain(v) for k, v in rec.items()} for rec in table.to_dict("records")]
-                d["rates_source"] = "analysis.recognition (all answered test trials, before exclusions)"
-        except Exception as e:  # keep the dashboard up whatever the data look like
-            d["analysis_error"] = f"{type(e).__name__}: {e}"
+    if not rows:
+        return d
+    try:
+        df = pd.read_csv(io.StringIO(export.to_csv(rows)))
+        d["flags"] = quality_flags(rows, participant_flags(df, cfg.exclusions), side_streaks(df), cfg.streak_flag)
+        d["excluded"] = apply_exclusions(df, cfg.exclusions).log.to_dict("records")
+        tests = df[(df["kind"] == "test") & (df["video_failed"] == 0)]
+        if len(tests):
+            d["rates"] = [{k: _plain(v) for k, v in rec.items()} for rec in recognition_table(tests).to_dict("records")]
+    except Exception as e:  # keep the dashboard up whatever the data look like, and say what broke
+        d["analysis_error"] = f"{type(e).__name__}: {e}"
+        if not d["flags"]:
+            empty = pd.DataFrame(columns=["catch_accuracy", "attention_accuracy", "speeder_fraction", "excluded",
+                                          "reasons"])
+            d["flags"] = quality_flags(rows, empty, pd.Series(dtype=int), cfg.streak_flag)
     return d

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import pytest
-from analysis_handmade import frame, row
+from analysis_handmade import catch, frame, row
 from scipy.special import expit, logit
 from statsmodels.stats.inter_rater import fleiss_kappa
 
-from analysis.diagnostics import agreement, learning_slope, position_bias, rt_summary
+from analysis.diagnostics import agreement, learning_slope, position_bias, rt_summary, side_streaks
 from analysis.models import fit_models
 from analysis.simulate import marginal_rate, simulate_responses
 
@@ -151,3 +151,21 @@ def test_fast_mixed_gradient_equals_statsmodels_gradient(simulated):
         assert fast.vb_elbo(mean, sd) == reference.vb_elbo(mean, sd)
         for ours, theirs in zip(fast.vb_elbo_grad(mean, sd), reference.vb_elbo_grad(mean, sd), strict=True):
             np.testing.assert_allclose(ours, theirs, rtol=1e-10, atol=1e-9)
+
+
+def test_side_streaks_count_runs_of_the_same_side_judged_more():
+    # "more" on the left: +1 with B on the left, or -1 with A on the left
+    left = [dict(response_direction=1, left_role="B"), dict(response_direction=-1, left_role="A")]
+    right = dict(response_direction=1, left_role="A")
+    none = dict(response_dimension="", response_direction="")
+    seq = [left[0], left[1], left[0], right, right, none, right, left[1]]  # runs: L3, R2, -, R1, L1
+    rows = [row(participant_id="P1", trial_index=i, **kw) for i, kw in enumerate(seq)]
+    # shuffled order in the file: the runs follow trial_index
+    rows = rows[::-1]
+    rows += [row(participant_id="P2", trial_index=i, **right) for i in range(5)]
+    rows += [row(participant_id="P3", trial_index=0, **none), catch("P4", trial_index=0)]
+    # a catch trial between two same-side test trials does not break the run
+    rows += [row(participant_id="P5", trial_index=0, **right), catch("P5", trial_index=1),
+             row(participant_id="P5", trial_index=2, **right)]
+    s = side_streaks(frame(rows))
+    assert s.to_dict() == {"P1": 3, "P2": 5, "P3": 0, "P4": 0, "P5": 2}

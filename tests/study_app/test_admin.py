@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import importlib.util
 import re
 from pathlib import Path
 from typing import Any
 
+import pytest
 from click.testing import CliRunner
 
 from study_app.cli import admin as admin_cmd
@@ -119,12 +119,23 @@ def test_dashboard_counts_flags_and_downloads(app: Any, db_url: str, helpers: An
     flags = sorted(d["flags"], key=lambda f: f["speeder_fraction"])
     assert flags[0]["flags"] == [] and flags[0]["catch_accuracy"] == 1.0
     assert "speeder" in flags[1]["flags"] and flags[1]["speeder_fraction"] == 1.0
-    if importlib.util.find_spec("analysis") and importlib.util.find_spec("analysis.recognition"):
-        # rates and exclusions come from the analysis package (same code as the report)
-        assert d["analysis_error"] is None and "analysis.recognition" in d["rates_source"]
-        assert all("ci_low" in r and "p_adjusted" in r for r in d["rates"])
-        excluded = {e["participant_id"] for e in d["excluded"]}
-        assert flags[1]["participant_id"] in excluded and flags[0]["participant_id"] not in excluded
+    # rates, flags and exclusions come from the analysis package (same code as the report)
+    assert d["analysis_error"] is None and "analysis.recognition" in d["rates_source"]
+    assert all("ci_low" in r and "p_adjusted" in r for r in d["rates"])
+    excluded = {e["participant_id"] for e in d["excluded"]}
+    assert flags[1]["participant_id"] in excluded and flags[0]["participant_id"] not in excluded
+    assert [f["excluded"] for f in flags] == [False, True]
+    import pandas as pd
+
+    from analysis.exclude import participant_flags
+
+    out = tmp_path / "for-analysis.csv"
+    assert CliRunner().invoke(export_cmd, ["--db", db_url, "-o", str(out)]).exit_code == 0
+    pf = participant_flags(pd.read_csv(out), app.extensions["gesturelab"].cfg.exclusions)
+    for f in flags:  # the dashboard shows exactly what the analysis computes from the export
+        assert f["catch_accuracy"] == pf.loc[f["participant_id"], "catch_accuracy"]
+        assert f["attention_accuracy"] == pf.loc[f["participant_id"], "attention_accuracy"]
+        assert f["speeder_fraction"] == pf.loc[f["participant_id"], "speeder_fraction"]
     html = c.get("/admin/").get_data(as_text=True)
     assert "speeder" in html and "trials answered" in html
     for fmt in ("csv", "json"):
@@ -134,6 +145,28 @@ def test_dashboard_counts_flags_and_downloads(app: Any, db_url: str, helpers: An
         assert CliRunner().invoke(export_cmd, ["--db", db_url, "-o", str(out), "--format", fmt]).exit_code == 0
         assert dl.data == out.read_bytes()
     assert c.get("/admin/export.xml").status_code == 404
+
+
+def test_dashboard_stays_up_when_the_analysis_fails(app: Any, db_url: str, helpers: Any,
+                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    import analysis.exclude
+
+    def broken(*_a: Any, **_k: Any) -> None:
+        raise RuntimeError("planted failure")
+
+    monkeypatch.setattr(analysis.exclude, "participant_flags", broken)
+    set_pw(db_url)
+    c = app.test_client()
+    pid, h = helpers.new_participant(c)
+    t = c.get(f"/api/v1/participants/{pid}/next", headers=h).get_json()["trial"]
+    c.post(f"/api/v1/trials/{t['trial_id']}/response", json={"dimension": None, "direction": None, "rt_ms": 900},
+           headers=h)
+    login(c)
+    d = c.get("/admin/status.json").get_json()
+    assert d["analysis_error"] == "RuntimeError: planted failure"
+    assert d["flags"][0]["participant_id"] == pid and d["flags"][0]["answered"] == 1
+    page = c.get("/admin/")
+    assert page.status_code == 200 and "planted failure" in page.get_data(as_text=True)
 
 
 def test_left_right_streak_flag(make_app: Any, db_url: str, helpers: Any) -> None:
