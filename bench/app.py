@@ -11,7 +11,7 @@ then for each concurrency level (default 50 and 200 participants at once):
     duplicated.
 Targets (issue 4): >= 300 answers/s and p95 < 100 ms at 200 concurrent participants on SQLite.
 
-    .venv/bin/python bench/app.py [--levels 50,200] [--server gunicorn] [--workers N] [--threads 2] [--db URL]
+    .venv/bin/python bench/app.py [--levels 50,200] [--server gunicorn] [--workers N] [--threads 4] [--db URL]
                                   [--seconds 15] [--warmup 3] [--offered 360] [--profile server.prof]
 """
 
@@ -247,7 +247,7 @@ def run_level(pool: object, host: str, port: int, c: int, procs: int, seed: int,
     res = [r for p in parts for r in p]
     lo, hi = t0 + warmup, stop_at
     lat = [ms for r in res for ms, at in zip(r["latencies_ms"], r["acked_at"], strict=True) if lo <= at < hi]
-    nxt = [x for r in res for x in r["next_ms"]]
+    nxt = [ms for r in res for ms, at in zip(r["next_ms"], r["next_at"], strict=True) if lo <= at < hi]
     return {"runs": res, "rate": len(lat) / (hi - lo), "lat": lat, "next": nxt,
             "answers": sum(r["answers"] for r in res), "window": len(lat)}
 
@@ -294,9 +294,9 @@ def main() -> None:
     from study_app.serve import SERVERS, default_server, default_workers
 
     ap.add_argument("--server", choices=SERVERS, default=default_server(), help="as gesturelab serve --server")
-    ap.add_argument("--threads", type=int, default=2, help="threads per process (gesturelab serve's default)")
+    ap.add_argument("--threads", type=int, default=4, help="threads per process (gesturelab serve's default)")
     ap.add_argument("--workers", type=int, default=default_workers(),
-                    help="server processes (gesturelab serve's default: 2 per core, at most 8)")
+                    help="server processes (gesturelab serve's default: 4 per core, at most 8)")
     ap.add_argument("--client-procs", type=int, default=2, help="client processes")
     ap.add_argument("--offered", type=float, default=360.0,
                     help="answers/s the paced participants would give with instant replies (think time = "

@@ -62,11 +62,13 @@ def run_one(base_url: str, i: int, seed: int, accuracy: Mapping[str, float], ses
     code = None
     next_ms: list[float] = []
     acked_at: list[float] = []  # wall-clock time of each acknowledged answer (comparable across processes)
+    next_at: list[float] = []   # and of each GET next reply
     first_trial_at: float | None = None
     while stop_at is None or time.time() < stop_at:
         ts = time.perf_counter()
         nxt = _check(s.get(f"{base}/api/v1/participants/{pid}/next", headers=h, timeout=60), 200)
         next_ms.append((time.perf_counter() - ts) * 1000.0)
+        next_at.append(time.time())
         if nxt["done"]:
             code = nxt["completion_code"]
             break
@@ -103,7 +105,7 @@ def run_one(base_url: str, i: int, seed: int, accuracy: Mapping[str, float], ses
         correct += int(expected is not None and (dim, direction) == expected)
     return {"participant_id": pid, "external_id": ext, "answers": answers, "correct": correct,
             "completion_code": code, "latencies_ms": latencies, "next_ms": next_ms, "seconds": time.perf_counter() - t0,
-            "oracle": oracle_ok, "acked_at": acked_at, "first_trial_at": first_trial_at, "done_at": time.time()}
+            "oracle": oracle_ok, "acked_at": acked_at, "next_at": next_at, "first_trial_at": first_trial_at, "done_at": time.time()}
 
 
 def simulate(base_url: str, n: int, seed: int = 0, accuracy: Mapping[str, float] | None = None,
@@ -114,7 +116,7 @@ def simulate(base_url: str, n: int, seed: int = 0, accuracy: Mapping[str, float]
     answering that trial correctly (default 0.7 for dimensions, 0.9 catch, 1.0 attention); a wrong
     answer is a random other option. Returns one dict per participant (ids, answers, correct,
     completion_code, latencies_ms of each answer POST, acked_at: the wall-clock time of each
-    acknowledgement, first_trial_at and done_at).
+    acknowledgement, next_ms/next_at the same for GET next, first_trial_at and done_at).
     """
     acc = dict(accuracy or {})
     for k, v in acc.items():

@@ -26,8 +26,8 @@ def _fail(msg: str) -> None:
               help="WSGI server [default: gunicorn on POSIX, else waitress].")
 @click.option("--workers", default=None, type=click.IntRange(1, 64),
               help="Server processes sharing the port (one Python process uses one core) "
-                   "[default: 2 per core, at most 8].")
-@click.option("--threads", default=2, show_default=True, type=click.IntRange(1, 256),
+                   "[default: 4 per core, at most 8].")
+@click.option("--threads", default=4, show_default=True, type=click.IntRange(1, 256),
               help="Threads per server process.")
 @click.option("--dev", is_flag=True, help="Use Flask's development server (reloader off, one process).")
 def serve(stimuli: str | None, config: str | None, db: str | None, host: str, port: int, server: str | None,

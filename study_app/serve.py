@@ -1,11 +1,12 @@
 """Production serving: gunicorn (gthread workers) on POSIX, waitress anywhere and in-process.
 
 `gesturelab serve` runs `run`, which blocks. Its default is gunicorn with several worker processes
-of a few threads each: one Python process uses one core whatever its thread count, and with 200
-participants at once bench/app.py measured on 2 cores (SQLite, 4 processes x 2 threads)
-gunicorn ~610 answers/s capacity and p95 14 ms at 340 answers/s offered, waitress ~520 answers/s
-and p95 43 ms; one waitress process with 8 threads managed under 100 answers/s (its main loop
-rescans every open connection on each wake and competes for the GIL). waitress stays for what
+of a few threads each: one Python process uses one core whatever its thread count, and threads of
+one process queue for its GIL. With 200 participants at once on 2 cores (SQLite), bench/app.py
+measured gunicorn ahead of waitress with the same processes x threads (docs/study-app.md has the
+figures), and one waitress process with 8 threads under 100 answers/s (its main loop rescans
+every open connection on each wake and competes for the GIL). Several threads per process stay:
+a phone downloading a clip slowly holds its thread for the whole download. waitress stays for what
 gunicorn cannot do: serving from a thread of the current process (`make_server`,
 `start_in_thread`: the tests, `gesturelab demo`) and platforms without fork.
 """
@@ -71,11 +72,12 @@ def default_server() -> str:
 
 
 def default_workers() -> int:
-    """Two processes per core, at most 8 (bench/app.py: 4 on 2 cores beat 2 and 3)."""
-    return max(1, min(8, 2 * (os.cpu_count() or 1)))
+    """Four processes per core, at most 8: on 2 cores bench/app.py measured 8 processes ahead of
+    4, 3 and 2 (fewer threads per process wait less for the GIL; see docs/study-app.md)."""
+    return max(1, min(8, 4 * (os.cpu_count() or 1)))
 
 
-def run(app: Flask, host: str = "127.0.0.1", port: int = 5000, threads: int = 2, workers: int = 1,
+def run(app: Flask, host: str = "127.0.0.1", port: int = 5000, threads: int = 4, workers: int = 1,
         server: str | None = None, log_level: str = "info") -> None:
     """Serve `app` until interrupted, with `workers` processes of `threads` threads each.
 
