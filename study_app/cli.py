@@ -26,7 +26,7 @@ def _fail(msg: str) -> None:
               help="WSGI server [default: gunicorn on POSIX, else waitress].")
 @click.option("--workers", default=None, type=click.IntRange(1, 64),
               help="Server processes sharing the port (one Python process uses one core) "
-                   "[default: 4 per core, at most 8].")
+                   "[default: gunicorn 4 per core, at most 8; waitress 1].")
 @click.option("--threads", default=4, show_default=True, type=click.IntRange(1, 256),
               help="Threads per server process.")
 @click.option("--dev", is_flag=True, help="Use Flask's development server (reloader off, one process).")
@@ -52,7 +52,10 @@ def serve(stimuli: str | None, config: str | None, db: str | None, host: str, po
         app.run(host=host, port=port, threaded=True, use_reloader=False)
         return
     server = server or default_server()
-    workers = workers or default_workers()
+    workers = workers or (default_workers() if server == "gunicorn" else 1)
+    if server == "waitress" and workers > 1:
+        _fail("waitress serves from one process; for several processes use --server gunicorn")
+        return
     click.echo(f"serving with {server}: {workers} process(es) x {threads} thread(s)")
     run(app, host=host, port=port, threads=threads, workers=workers, server=server)
 

@@ -1,22 +1,23 @@
-"""Production serving: gunicorn (gthread workers) on POSIX, waitress anywhere and in-process.
+"""Production serving: gunicorn (gthread workers) on POSIX; waitress in-process and without fork.
 
 `gesturelab serve` runs `run`, which blocks. Its default is gunicorn with several worker processes
 of a few threads each: one Python process uses one core whatever its thread count, and threads of
 one process queue for its GIL. With 200 participants at once on 2 cores (SQLite), bench/app.py
-measured gunicorn ahead of waitress with the same processes x threads (docs/study-app.md has the
-figures), and one waitress process with 8 threads under 100 answers/s (its main loop rescans
-every open connection on each wake and competes for the GIL). Several threads per process stay:
-a phone downloading a clip slowly holds its thread for the whole download. waitress stays for what
+measured one waitress process with 8 threads under 100 answers/s (its main loop rescans every open
+connection on each wake and competes for the GIL), and 8 processes x 4 threads over 500 answers/s,
+with gunicorn and with waitress processes forked by hand alike (docs/study-app.md has the figures).
+So gunicorn is there for what it adds over a hand-written fork loop: supervision (a worker that
+dies is replaced), graceful shutdown, timeouts. Several threads per process stay because a phone
+downloading a clip slowly holds its thread for the whole download. waitress stays for what
 gunicorn cannot do: serving from a thread of the current process (`make_server`,
-`start_in_thread`: the tests, `gesturelab demo`) and platforms without fork.
+`start_in_thread`: the tests, `gesturelab demo`) and platforms without fork (one process).
 """
 
 from __future__ import annotations
 
-import contextlib
 import os
 import signal
-import socket
+import sys
 import threading
 from typing import Any
 
@@ -81,9 +82,10 @@ def run(app: Flask, host: str = "127.0.0.1", port: int = 5000, threads: int = 4,
         server: str | None = None, log_level: str = "info") -> None:
     """Serve `app` until interrupted, with `workers` processes of `threads` threads each.
 
-    The processes are forked from this one after the app was built, share one listening socket,
-    and each opens its own database connections; SQLite writers are serialised across them by a
-    lock file. The login rate limit then counts per process.
+    With gunicorn the processes are forked from this one after the app was built (a worker that
+    dies is replaced), share one listening socket, and each opens its own database connections;
+    SQLite writers are serialised across them by a lock file. The login rate limit then counts
+    per process. waitress serves from this one process only.
     """
     server = server or default_server()
     if server not in SERVERS:
@@ -125,34 +127,12 @@ def _run_gunicorn(app: Flask, host: str, port: int, threads: int, workers: int, 
 
 
 def _run_waitress(app: Flask, host: str, port: int, threads: int, workers: int) -> None:
-    if workers <= 1:
-        make_server(app, host, port, threads).run()
-        return
-    sock = socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET, socket.SOCK_STREAM)
-    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-    sock.bind((host, port))
-    sock.listen(1024)
-    sock.setblocking(False)
-    children: list[int] = []
-    for _ in range(workers):
-        pid = os.fork()
-        if pid == 0:  # worker
-            signal.signal(signal.SIGTERM, signal.SIG_DFL)
-            signal.signal(signal.SIGINT, signal.SIG_DFL)
-            app.extensions["gesturelab"].db.engine.dispose(close=False)  # no connection crosses a fork
-            try:
-                make_server(app, threads=threads, sockets=[sock]).run()
-            finally:
-                os._exit(0)
-        children.append(pid)
-
-    def _stop(signum: int, _frame: object) -> None:
-        for c in children:
-            with contextlib.suppress(ProcessLookupError):
-                os.kill(c, signal.SIGTERM)
-
-    signal.signal(signal.SIGTERM, _stop)
-    signal.signal(signal.SIGINT, _stop)
-    for c in children:
-        with contextlib.suppress(ChildProcessError):
-            os.waitpid(c, 0)
+    if workers > 1:
+        raise ValueError("waitress serves from one process; for several processes use gunicorn "
+                         "(--server gunicorn), which also restarts a worker that dies")
+    server = make_server(app, host, port, threads)
+    if threading.current_thread() is threading.main_thread():
+        # SIGTERM (systemd, docker stop) ends the loop as Ctrl-C does: waitress then finishes
+        # its queued tasks and the process exits 0
+        signal.signal(signal.SIGTERM, lambda _sig, _frame: sys.exit(0))
+    server.run()

@@ -44,10 +44,10 @@ def test_bad_arguments() -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("server", ["gunicorn", "waitress"])
-def test_gesturelab_serve_with_two_workers(stimuli_dir: Any, db_url: str, tmp_path: Any, server: str) -> None:
-    """The real command, two forked server processes on one port, bots through it: nothing lost,
-    and SIGTERM stops the server and its workers cleanly."""
+@pytest.mark.parametrize("server, workers", [("gunicorn", 2), ("waitress", 1)])
+def test_gesturelab_serve(stimuli_dir: Any, db_url: str, tmp_path: Any, server: str, workers: int) -> None:
+    """The real command (gunicorn: two forked processes on one port), bots through it: nothing
+    lost, and SIGTERM stops the server and its workers cleanly."""
     import os
     import signal
     import socket
@@ -62,7 +62,7 @@ def test_gesturelab_serve_with_two_workers(stimuli_dir: Any, db_url: str, tmp_pa
         port = s.getsockname()[1]
     env = dict(os.environ, GESTURELAB_ALLOW_BOTS="1")
     proc = subprocess.Popen([sys.executable, "-m", "gesturelab.cli", "serve", "--stimuli", str(stimuli_dir),
-                             "--db", db_url, "--port", str(port), "--threads", "3", "--workers", "2",
+                             "--db", db_url, "--port", str(port), "--threads", "3", "--workers", str(workers),
                              "--server", server],
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, cwd=tmp_path)
     try:
@@ -76,13 +76,29 @@ def test_gesturelab_serve_with_two_workers(stimuli_dir: Any, db_url: str, tmp_pa
         assert all(r["completion_code"] == "GESTURELAB" for r in res)
         rows = export_rows(db_url)
         assert len(rows) == len({r["trial_id"] for r in rows}) == sum(r["answers"] for r in res)
-        assert f"serving with {server}: 2 process(es) x 3 thread(s)" in _read_some(proc)
+        assert f"serving with {server}: {workers} process(es) x 3 thread(s)" in _read_some(proc)
     finally:
         proc.send_signal(signal.SIGTERM)
         out = proc.communicate(timeout=20)[0].decode()
     assert proc.returncode == 0, out
     with pytest.raises(requests.ConnectionError):  # nothing listens any more: the workers are gone too
         requests.get(f"http://127.0.0.1:{port}/healthz", timeout=2)
+
+
+def test_waitress_refuses_several_processes(stimuli_dir: Any, tmp_path: Any) -> None:
+    from click.testing import CliRunner
+
+    from study_app.cli import serve
+
+    res = CliRunner().invoke(serve, ["--stimuli", str(stimuli_dir), "--db", f"sqlite:///{tmp_path / 'x.db'}",
+                                     "--server", "waitress", "--workers", "2"])
+    assert res.exit_code == 2 and "use --server gunicorn" in res.output
+    from flask import Flask
+
+    from study_app.serve import run
+
+    with pytest.raises(ValueError, match="unknown server 'uwsgi'"):
+        run(Flask(__name__), server="uwsgi")
 
 
 def _read_some(proc: Any) -> str:
