@@ -368,10 +368,6 @@ def _own_trial(state: State, s: Session, p: Participant, trial_id: str) -> Trial
     return t
 
 
-def _same(r: Response, a: dict[str, Any]) -> bool:
-    return r.dimension == a["dimension"] and r.direction == a["direction"]
-
-
 def submit_response(state: State, bearer: str | None, trial_id: str, body: Any) -> tuple[int, dict[str, Any]]:
     """Store an answer: idempotent for the same answer, 409 for a different one or out of order.
 
