@@ -210,22 +210,33 @@ def _health_worker(args: tuple[str, int, int, float]) -> list[float]:
     return out
 
 
-def _participant_worker(args: tuple[str, int, list[int], int, float, float]) -> list[dict]:
+def _participant_worker(args: tuple[str, int, list[int], int, float, float]) -> tuple[list[dict], list[str]]:
     """Each slot is one participant at a time, back to back until `stop_at` (wall clock), so the
-    number of participants at once stays constant; the last run of each slot walks away."""
-    from study_app.bots import run_one
+    number of participants at once stays constant; the last run of each slot walks away. A
+    participant the server refuses (an unexpected status) is counted as an error and replaced."""
+    from study_app.bots import BotError, run_one
 
     host, port, slots, seed, think, stop_at = args
     res: list[dict] = []
+    errors: list[str] = []
     lock = threading.Lock()
 
     def slot(k: int) -> None:
         session = FastSession(host, port)
         n = 0
         while time.time() < stop_at:
-            r = run_one(f"http://{host}:{port}", k * 100_000 + n, seed, {}, session=session, think_s=think,
-                        stop_at=stop_at)
-            n += 1
+            try:
+                r = run_one(f"http://{host}:{port}", k * 100_000 + n, seed, {}, session=session,
+                            think_s=think, stop_at=stop_at)
+            except BotError as e:
+                with lock:
+                    errors.append(str(e))
+                    if e.result is not None:  # its answers acknowledged before the error still count
+                        res.append(e.result)
+                time.sleep(0.2)
+                continue
+            finally:
+                n += 1
             with lock:
                 res.append(r)
 
@@ -234,7 +245,7 @@ def _participant_worker(args: tuple[str, int, list[int], int, float, float]) -> 
         th.start()
     for th in ths:
         th.join()
-    return res
+    return res, errors
 
 
 def run_level(pool: object, host: str, port: int, c: int, procs: int, seed: int, think: float, seconds: float,
@@ -244,12 +255,13 @@ def run_level(pool: object, host: str, port: int, c: int, procs: int, seed: int,
     t0 = time.time()
     stop_at = t0 + warmup + seconds
     parts = pool.map(_participant_worker, [(host, port, ch, seed, think, stop_at) for ch in chunks])  # type: ignore[attr-defined]
-    res = [r for p in parts for r in p]
+    res = [r for p, _ in parts for r in p]
+    errors = [e for _, errs in parts for e in errs]
     lo, hi = t0 + warmup, stop_at
     lat = [ms for r in res for ms, at in zip(r["latencies_ms"], r["acked_at"], strict=True) if lo <= at < hi]
     nxt = [ms for r in res for ms, at in zip(r["next_ms"], r["next_at"], strict=True) if lo <= at < hi]
     return {"runs": res, "rate": len(lat) / (hi - lo), "lat": lat, "next": nxt,
-            "answers": sum(r["answers"] for r in res), "window": len(lat)}
+            "answers": sum(r["answers"] for r in res), "window": len(lat), "errors": errors}
 
 
 def health_level(pool: object, host: str, port: int, c: int, procs: int, seconds: float) -> tuple[float, list[float]]:
@@ -360,10 +372,17 @@ def main() -> None:
                 print(line("  GET next", 0, "", paced["next"]).replace("      0       ", "              "))  # type: ignore[arg-type]
                 print(f"  saturated API rate = {2 * sat['rate'] / hz_rate:.2f} x the /healthz rate "  # type: ignore[operator]
                       "(2 requests per answer)")
-                summary.append((c, sat["rate"], paced["rate"], pct(paced["lat"], 95), pct(sat["lat"], 95)))  # type: ignore[arg-type]
+                errors = sat["errors"] + paced["errors"]  # type: ignore[operator]
+                if errors:
+                    kinds = sorted({e.split(": ", 1)[-1][:120] for e in errors})
+                    print(f"  refused: {len(errors)} participant(s) got an unexpected status: " + "; ".join(kinds[:3]))
+                summary.append((c, sat["rate"], paced["rate"], pct(paced["lat"], 95), pct(sat["lat"], 95),  # type: ignore[arg-type]
+                                len(errors)))
         from sqlalchemy import create_engine, text
 
-        eng = create_engine(db)
+        from study_app.db import normalise_url
+
+        eng = create_engine(normalise_url(db))
         with eng.connect() as conn:
             stored = conn.execute(text("select count(*) from responses")).scalar_one()
             distinct = conn.execute(text("select count(distinct trial_id) from responses")).scalar_one()
@@ -375,14 +394,15 @@ def main() -> None:
         print(f"\nstored rows {stored}, distinct trials {distinct}, answers acknowledged {acked}, "
               f"participants whose stored count differs {mismatched}")
         print(f"lost {lost}, duplicated {dup}: {'OK' if lost == 0 and dup == 0 and mismatched == 0 else 'FAIL'}")
-        for c, sat, paced, p95, sat95 in summary:
+        for c, sat, paced, p95, sat95, n_err in summary:
             # A closed loop with no think time has, by Little's law, latency = c / rate: 200 at once
             # and p95 < 100 ms would need > 2000 requests/s. So the target is read as real
             # participants produce it: paced participants offering the load get >= 300 answers/s
             # served with p95 < 100 ms.
-            ok = paced >= 300 and p95 < 100
-            print(f"target at {c}: paced participants served {paced:.0f} answers/s with p95 {p95:.1f} ms "
-                  f"(needs >= 300/s and < 100 ms) -> {'met' if ok else 'NOT met'}; capacity with no think "
+            ok = paced >= 300 and p95 < 100 and n_err == 0
+            print(f"target at {c}: paced participants served {paced:.0f} answers/s with p95 {p95:.1f} ms, "
+                  f"{n_err} refused (needs >= 300/s, < 100 ms, none refused) -> {'met' if ok else 'NOT met'}; "
+                  f"capacity with no think "
                   f"time {sat:.0f}/s (p95 {sat95:.0f} ms)")
     finally:
         server.terminate()

@@ -20,7 +20,13 @@ DIMENSIONS = ("oac", "spc", "tmp", "flt", "pwr", "rep")
 
 
 class BotError(RuntimeError):
-    """The server answered a simulated participant with an unexpected status."""
+    """The server answered a simulated participant with an unexpected status.
+
+    `result`: when it happened after joining, what run_one had recorded up to then (the answers
+    acknowledged before the error), so a load test can still account for every stored answer.
+    """
+
+    result: dict[str, Any] | None = None
 
 
 def _check(r: requests.Response, *ok: int) -> dict[str, Any]:
@@ -64,48 +70,57 @@ def run_one(base_url: str, i: int, seed: int, accuracy: Mapping[str, float], ses
     acked_at: list[float] = []  # wall-clock time of each acknowledged answer (comparable across processes)
     next_at: list[float] = []   # and of each GET next reply
     first_trial_at: float | None = None
-    while stop_at is None or time.time() < stop_at:
-        ts = time.perf_counter()
-        nxt = _check(s.get(f"{base}/api/v1/participants/{pid}/next", headers=h, timeout=60), 200)
-        next_ms.append((time.perf_counter() - ts) * 1000.0)
-        next_at.append(time.time())
-        if nxt["done"]:
-            code = nxt["completion_code"]
-            break
-        if first_trial_at is None:
-            first_trial_at = time.time()
-        tr = nxt["trial"]
-        expected: tuple[Any, Any] | None = None
-        if oracle_ok:
-            o = s.get(f"{base}/api/v1/trials/{tr['trial_id']}/oracle", headers=h, timeout=60)
-            if o.status_code == 200:
-                oj = o.json()
-                expected = (oj["dimension"], oj["direction"])
+
+    def result() -> dict[str, Any]:
+        return {"participant_id": pid, "external_id": ext, "answers": answers, "correct": correct,
+                "completion_code": code, "latencies_ms": latencies, "next_ms": next_ms,
+                "seconds": time.perf_counter() - t0, "oracle": oracle_ok, "acked_at": acked_at,
+                "next_at": next_at, "first_trial_at": first_trial_at, "done_at": time.time()}
+
+    try:
+        while stop_at is None or time.time() < stop_at:
+            ts = time.perf_counter()
+            nxt = _check(s.get(f"{base}/api/v1/participants/{pid}/next", headers=h, timeout=60), 200)
+            next_ms.append((time.perf_counter() - ts) * 1000.0)
+            next_at.append(time.time())
+            if nxt["done"]:
+                code = nxt["completion_code"]
+                break
+            if first_trial_at is None:
+                first_trial_at = time.time()
+            tr = nxt["trial"]
+            expected: tuple[Any, Any] | None = None
+            if oracle_ok:
+                o = s.get(f"{base}/api/v1/trials/{tr['trial_id']}/oracle", headers=h, timeout=60)
+                if o.status_code == 200:
+                    oj = o.json()
+                    expected = (oj["dimension"], oj["direction"])
+                else:
+                    oracle_ok = False
+            kind = tr["kind"]
+            if kind == "attention":
+                p = accuracy.get("attention", 1.0)
+            elif kind == "catch":
+                p = accuracy.get("catch", 0.9)
             else:
-                oracle_ok = False
-        kind = tr["kind"]
-        if kind == "attention":
-            p = accuracy.get("attention", 1.0)
-        elif kind == "catch":
-            p = accuracy.get("catch", 0.9)
-        else:
-            p = accuracy.get(expected[0], 0.7) if expected and expected[0] else 0.7
-        dim, direction = _choose(rng, tr["options"], expected, p)
-        body = {"dimension": dim, "direction": direction, "rt_ms": int(rng.lognormvariate(7.6, 0.4)),
-                "replays_a": 0, "replays_b": 0, "watch_coverage": 1.0, "blur_count": 0,
-                "screen_width": 1280, "screen_height": 800}
-        if think_s > 0:
-            time.sleep(rng.expovariate(1.0 / think_s))
-        ts = time.perf_counter()
-        r = s.post(f"{base}/api/v1/trials/{tr['trial_id']}/response", json=body, headers=h, timeout=60)
-        latencies.append((time.perf_counter() - ts) * 1000.0)
-        _check(r, 201)
-        acked_at.append(time.time())
-        answers += 1
-        correct += int(expected is not None and (dim, direction) == expected)
-    return {"participant_id": pid, "external_id": ext, "answers": answers, "correct": correct,
-            "completion_code": code, "latencies_ms": latencies, "next_ms": next_ms, "seconds": time.perf_counter() - t0,
-            "oracle": oracle_ok, "acked_at": acked_at, "next_at": next_at, "first_trial_at": first_trial_at, "done_at": time.time()}
+                p = accuracy.get(expected[0], 0.7) if expected and expected[0] else 0.7
+            dim, direction = _choose(rng, tr["options"], expected, p)
+            body = {"dimension": dim, "direction": direction, "rt_ms": int(rng.lognormvariate(7.6, 0.4)),
+                    "replays_a": 0, "replays_b": 0, "watch_coverage": 1.0, "blur_count": 0,
+                    "screen_width": 1280, "screen_height": 800}
+            if think_s > 0:
+                time.sleep(rng.expovariate(1.0 / think_s))
+            ts = time.perf_counter()
+            r = s.post(f"{base}/api/v1/trials/{tr['trial_id']}/response", json=body, headers=h, timeout=60)
+            latencies.append((time.perf_counter() - ts) * 1000.0)
+            _check(r, 201)
+            acked_at.append(time.time())
+            answers += 1
+            correct += int(expected is not None and (dim, direction) == expected)
+    except BotError as e:
+        e.result = result()  # what was acknowledged before the error
+        raise
+    return result()
 
 
 def simulate(base_url: str, n: int, seed: int = 0, accuracy: Mapping[str, float] | None = None,

@@ -68,6 +68,16 @@ def make_engine(url: str) -> Engine:
     return create_engine(url, pool_size=20, max_overflow=40, pool_pre_ping=True)
 
 
+def make_read_engine(url: str, engine: Engine) -> Engine:
+    """The engine of the hot-path reads (read_cursor): on PostgreSQL a pool of autocommit
+    connections, so a read is its statements alone, without the BEGIN and ROLLBACK round trips a
+    transaction adds (each statement sees a committed snapshot, as SQLite's autocommit reads do)."""
+    if url.startswith("sqlite"):
+        return engine
+    return create_engine(url, pool_size=20, max_overflow=40, pool_pre_ping=True,
+                         isolation_level="AUTOCOMMIT")
+
+
 def init_schema(engine: Engine) -> int:
     """Create missing tables and apply pending additive migrations; returns the schema version."""
     Base.metadata.create_all(engine)
@@ -229,6 +239,7 @@ class Database:
         self.url = normalise_url(url)
         self.engine = make_engine(self.url)
         self.version = init_schema(self.engine)
+        self.read_engine = make_read_engine(self.url, self.engine)
         # Core connections for the hot paths (next trial, answer); write_engine begins IMMEDIATE.
         self.write_engine = self.engine.execution_options(sqlite_immediate=True)
         self._lock: _WriteLock | nullcontext[None] = (
@@ -260,7 +271,7 @@ class Database:
     @contextmanager
     def read_cursor(self) -> Iterator[Any]:
         """A DB-API cursor on a pooled connection, for the prepared hot-path reads (hotsql)."""
-        raw = self.engine.raw_connection()
+        raw = self.read_engine.raw_connection()
         try:
             cur = raw.cursor()
             try:
@@ -268,7 +279,7 @@ class Database:
             finally:
                 cur.close()
         finally:
-            raw.close()  # back to the pool, which rolls back whatever a PostgreSQL read opened
+            raw.close()  # back to the pool
 
     def run_write(self, fn: Callable[[Any], T]) -> T:
         """Run `fn(cursor)` (a DB-API cursor) in a write transaction; return its result once committed.
@@ -287,7 +298,14 @@ class Database:
                     cur.close()
         return self._batcher.submit(fn)
 
+    def forget_connections(self) -> None:
+        """In a forked worker: drop the pools' connections inherited from the parent, unclosed
+        (they are the parent's to close), so no connection is shared across processes."""
+        for engine in {self.engine, self.read_engine}:
+            engine.dispose(close=False)
+
     def dispose(self) -> None:
         if self._batcher is not None:
             self._batcher.stop()
-        self.engine.dispose()
+        for engine in {self.engine, self.read_engine}:
+            engine.dispose()

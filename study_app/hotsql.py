@@ -127,7 +127,10 @@ COMPLETE_RECLAIM = (update(_P).where(_P.c.id == bindparam("pid", type_=String())
 _sid = bindparam("study_id", type_=Integer())
 PARTICIPANT_BY_EXTERNAL = select(_P.c.id, _P.c.token_hash, _P.c.status, _P.c.slot, _P.c.held_slot).where(
     _P.c.study_id == _sid, _P.c.external_id == bindparam("external_id", type_=String()))
-STUDY_PAUSED = select(_S.c.paused).where(_S.c.id == _sid)
+# Joining takes the study's row lock first (FOR UPDATE; SQLite has no row locks and needs none,
+# its BEGIN IMMEDIATE already serialises writers): several server processes then pick free slots
+# one after the other instead of racing for the same one.
+LOCK_STUDY = select(_S.c.paused).where(_S.c.id == _sid).with_for_update()
 EXPIRE_RESERVATIONS = (update(_P).where(_P.c.study_id == _sid, _P.c.status == bindparam("active", type_=String()),
                                         _P.c.reserved_until < bindparam("now", type_=DateTime()))
                        .values(status=bindparam("v_abandoned", type_=String()),
@@ -168,7 +171,7 @@ class Statements:
         self.complete = prepare(COMPLETE, dialect)
         self.complete_reclaim = prepare(COMPLETE_RECLAIM, dialect)
         self.participant_by_external = prepare(PARTICIPANT_BY_EXTERNAL, dialect)
-        self.study_paused = prepare(STUDY_PAUSED, dialect)
+        self.lock_study = prepare(LOCK_STUDY, dialect)
         self.expire_reservations = prepare(EXPIRE_RESERVATIONS, dialect)
         self.count_held = prepare(COUNT_HELD, dialect)
         self.first_free_slot = prepare(FIRST_FREE_SLOT, dialect)

@@ -99,6 +99,7 @@ def create_participant(state: State, body: Any, bearer: str | None, user_agent: 
 
     def create(cur: Any) -> tuple[int, dict[str, Any]]:
         now = utcnow()
+        paused = sql.lock_study.run(cur, {"study_id": sid}).fetchone()[0]
         if ext is not None:
             old = sql.participant_by_external.run(cur, {"study_id": sid, "external_id": ext}).fetchone()
             if old is not None:
@@ -108,7 +109,7 @@ def create_participant(state: State, body: Any, bearer: str | None, user_agent: 
                 raise ApiError(409, "already_started",
                                f"a run for external_id {ext!r} exists; continue it in the browser "
                                "where it was started (its token is required to resume)")
-        if sql.study_paused.run(cur, {"study_id": sid}).fetchone()[0]:
+        if paused:
             raise ApiError(503, "paused", "the study is paused; please try again later")
         sql.expire_reservations.run(cur, {"study_id": sid, "active": "active", "now": now,
                                           "v_abandoned": "abandoned", "v_none": None})
@@ -137,7 +138,7 @@ def create_participant(state: State, body: Any, bearer: str | None, user_agent: 
         try:
             return state.db.run_write(create)
         except state.db.integrity_errors:
-            continue  # another request took the slot or the external id first: look again
+            continue  # safety net: joins are serialised by the study lock, so a clash only looks again
     raise ApiError(503, "busy", "could not reserve a place in the design; please retry")
 
 

@@ -36,6 +36,44 @@ def test_bots_without_the_oracle_still_finish(served: Any, db_url: str) -> None:
     assert all(r["completion_code"] == "DONE123" and not r["oracle"] for r in res)
 
 
+def test_a_refused_bot_reports_what_was_acknowledged_before(served: Any) -> None:
+    """A run the server stops mid-way (here: marked returned) raises BotError carrying the answers
+    acknowledged so far, which is what a load test needs to account for every stored row."""
+    import threading
+
+    from sqlalchemy import func, select, update
+
+    from study_app.bots import BotError, run_one
+    from study_app.models import Participant, Response
+
+    srv = served()
+    db = srv.app.extensions["gesturelab"].db
+    got: list[BaseException] = []
+
+    def bot() -> None:
+        try:
+            run_one(srv.url, 0, 3, {}, think_s=0.05)
+        except BaseException as e:  # noqa: BLE001 - recorded for the assertions
+            got.append(e)
+
+    th = threading.Thread(target=bot)
+    th.start()
+    while True:  # let it answer a few trials, then stop its run
+        with db.reading() as s:
+            if (s.scalar(select(func.count()).select_from(Response)) or 0) >= 3:
+                break
+        threading.Event().wait(0.02)
+    with db.writing() as s:
+        s.execute(update(Participant).values(status="returned"))
+    th.join(30)
+    assert len(got) == 1 and isinstance(got[0], BotError) and "409" in str(got[0])
+    result = got[0].result
+    assert result is not None and result["completion_code"] is None
+    with db.reading() as s:
+        stored = s.scalar(select(func.count()).select_from(Response))
+    assert result["answers"] == stored == len(result["acked_at"]) >= 3
+
+
 def test_bad_arguments() -> None:
     with pytest.raises(ValueError, match="accuracy"):
         simulate("http://127.0.0.1:9", 1, accuracy={"speed": 0.5})

@@ -23,6 +23,8 @@ def test_every_hot_statement_compiles_with_named_binds_only(url: str) -> None:
     for name, prep in vars(st).items():
         assert prep.names, name  # every statement takes values, none is built with literals
         assert all(not n.startswith("%(") for n in prep.names), name
+    # joins lock the study row where there are row locks; SQLite's BEGIN IMMEDIATE does it there
+    assert ("FOR UPDATE" in st.lock_study.sql) == url.startswith("postgresql")
     # SQLite stores DateTime as text: the bind processor formats it, the same as the ORM does
     if url.startswith("sqlite"):
         when = datetime(2026, 12, 12, 21, 45, 3, 120)
@@ -139,13 +141,32 @@ def test_a_failing_job_in_a_batch_rolls_back_alone(app: Any) -> None:
             results[key] = e
 
     if db._batcher is not None:
-        db._batcher._ensure()
-        with db._lock:  # the writer waits for the lock: every job joins the same batch
+        batcher = db._batcher
+        taken, sizes = threading.Event(), []
+        take = batcher._take
+
+        def take_and_tell() -> Any:
+            batch = take()
+            sizes.append(len(batch) if batch else 0)
+            taken.set()
+            return batch
+
+        batcher._take = take_and_tell  # type: ignore[method-assign]
+        with db._lock:
+            # A first job alone takes the writer to the lock; the others queue up behind it and,
+            # once the lock is free, make one batch together.
+            first = threading.Thread(target=db.run_write, args=(lambda cur: None,))
+            first.start()
+            taken.wait(10)
             ths = [threading.Thread(target=submit, args=(k,)) for k in jobs]
             for th in ths:
                 th.start()
-            while db._batcher.q.qsize() < len(jobs) - 1:
+            while batcher.q.qsize() < len(jobs):
                 threading.Event().wait(0.01)
+        first.join()
+        for th in ths:
+            th.join()
+        assert sizes[:2] == [1, len(jobs)]  # the failing job shared its batch with all the others
     else:
         ths = [threading.Thread(target=submit, args=(k,)) for k in jobs]
         for th in ths:
@@ -158,3 +179,23 @@ def test_a_failing_job_in_a_batch_rolls_back_alone(app: Any) -> None:
         names = set(s.scalars(select(Study.name)))
     assert {f"ok{i}" for i in range(8)} <= names
     assert "partial" not in names and "ok0-dup" not in names
+
+
+@pytest.mark.postgres
+def test_postgres_hot_reads_open_no_transaction(postgres_url: str) -> None:
+    """The hot-path reads run in autocommit: no BEGIN before, no ROLLBACK after, and nothing
+    left open on the connection; the ORM's sessions still get transactions."""
+    import psycopg2.extensions as ext
+
+    from study_app.db import Database
+
+    db = Database(postgres_url)
+    try:
+        with db.read_cursor() as cur:
+            cur.execute("SELECT count(*) FROM participants")
+            assert cur.connection.get_transaction_status() == ext.TRANSACTION_STATUS_IDLE
+        with db.reading() as s:
+            s.scalar(select(Study.id).limit(1))
+            assert s.connection().connection.dbapi_connection.get_transaction_status() == ext.TRANSACTION_STATUS_INTRANS
+    finally:
+        db.dispose()

@@ -185,6 +185,33 @@ def test_concurrent_participants_get_distinct_slots(make_app: Any, helpers: Any)
         stop(server)
 
 
+def test_many_server_processes_joining_at_once_get_distinct_slots(make_app: Any) -> None:
+    """Several apps on one database (as gunicorn's processes are): a burst of joins all succeed.
+
+    Each app serialises its own writers, but the processes race each other for the first free
+    slot; on PostgreSQL that race used to end in 503 "busy" for some joins after 20 lost rounds.
+    """
+    apps = [make_app() for _ in range(6)]
+    per_app = 8
+    barrier = threading.Barrier(len(apps) * per_app)
+    codes: list[int] = []
+
+    def join(app: Any) -> None:
+        client = app.test_client()
+        barrier.wait()
+        codes.append(client.post("/api/v1/participants", json={"consent": True}).status_code)
+
+    ths = [threading.Thread(target=join, args=(a,)) for a in apps for _ in range(per_app)]
+    for th in ths:
+        th.start()
+    for th in ths:
+        th.join()
+    n = len(apps) * per_app
+    assert Counter(codes) == {201: n}
+    with apps[0].extensions["gesturelab"].db.reading() as s:
+        assert sorted(p.held_slot for p in s.query(Participant)) == list(range(n))
+
+
 def _post_at_barrier(barrier: threading.Barrier, codes: list[int], url: str, headers: dict[str, str],
                      body: dict[str, Any]) -> None:
     import requests
