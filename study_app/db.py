@@ -41,7 +41,10 @@ def normalise_url(url: str) -> str:
     return url
 
 
-def make_engine(url: str) -> Engine:
+def make_engine(url: str, *, autocommit: bool = False) -> Engine:
+    """An engine for `url`. `autocommit` (PostgreSQL; SQLite's connections are always autocommit
+    here, see `_begin`): no transaction around statements, which the hot-path reads use to spare
+    the BEGIN and ROLLBACK round trips (each statement still sees a committed snapshot)."""
     url = normalise_url(url)
     if url.startswith("sqlite"):
         engine = create_engine(url, connect_args={"timeout": 30, "check_same_thread": False},
@@ -65,17 +68,8 @@ def make_engine(url: str) -> Engine:
                 conn.exec_driver_sql("BEGIN IMMEDIATE")
 
         return engine
-    return create_engine(url, pool_size=20, max_overflow=40, pool_pre_ping=True)
-
-
-def make_read_engine(url: str, engine: Engine) -> Engine:
-    """The engine of the hot-path reads (read_cursor): on PostgreSQL a pool of autocommit
-    connections, so a read is its statements alone, without the BEGIN and ROLLBACK round trips a
-    transaction adds (each statement sees a committed snapshot, as SQLite's autocommit reads do)."""
-    if url.startswith("sqlite"):
-        return engine
-    return create_engine(url, pool_size=20, max_overflow=40, pool_pre_ping=True,
-                         isolation_level="AUTOCOMMIT")
+    extra: dict[str, Any] = {"isolation_level": "AUTOCOMMIT"} if autocommit else {}
+    return create_engine(url, pool_size=20, max_overflow=40, pool_pre_ping=True, **extra)
 
 
 def init_schema(engine: Engine) -> int:
@@ -239,7 +233,9 @@ class Database:
         self.url = normalise_url(url)
         self.engine = make_engine(self.url)
         self.version = init_schema(self.engine)
-        self.read_engine = make_read_engine(self.url, self.engine)
+        # the hot-path reads (read_cursor): on PostgreSQL their own pool of autocommit connections
+        self.read_engine = (self.engine if self.url.startswith("sqlite")
+                            else make_engine(self.url, autocommit=True))
         # Core connections for the hot paths (next trial, answer); write_engine begins IMMEDIATE.
         self.write_engine = self.engine.execution_options(sqlite_immediate=True)
         self._lock: _WriteLock | nullcontext[None] = (
