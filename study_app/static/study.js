@@ -33,12 +33,14 @@
         });
       });
   }
-  /* Answers must never be lost: retry network failures (the API is idempotent), not 4xx. */
-  function persist(method, path, body) {
+  /* Answers must never be lost: retry network failures and server errors (the API is
+     idempotent), not 4xx; `retryable` narrows that where a retry is not safe. */
+  function persist(method, path, body, retryable) {
     var attempt = 0;
     function go() {
       return api(method, path, body).catch(function (e) {
         if (e.status && e.status < 500) { throw e; }
+        if (retryable && !retryable(e)) { throw e; }
         attempt += 1;
         if (attempt > 8) { throw e; }
         return sleep(Math.min(4000, 250 * Math.pow(2, attempt))).then(go);
@@ -71,7 +73,11 @@
     if (ext) { body.external_id = ext; }
     if (studyExt) { body.study_id = studyExt; }
     if (sessionExt) { body.session_id = sessionExt; }
-    api("POST", "/api/v1/participants", body).then(function (d) {
+    /* Joining is retried only when the server said "busy" (it stored nothing): after a lost
+       reply a retry would meet the run it had made, and paused or full are answers. */
+    persist("POST", "/api/v1/participants", body, function (e) {
+      return e.status === 503 && e.data && e.data.error === "busy";
+    }).then(function (d) {
       run = { pid: d.participant_id, token: d.token, ext: ext, step: "demographics" };
       save();
       show("demographics");

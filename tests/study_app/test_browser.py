@@ -225,3 +225,52 @@ def test_replay_limit_and_video_did_not_play(browser: Any, served: Any, helpers:
     rows = [r for r in export_rows(db_url) if r["external_id"] == "replayer"]
     assert [r["video_failed"] for r in rows] == [1, 0, 0]
     assert rows[1]["replays_a"] == 1 and rows[1]["replays_b"] == 1 and rows[2]["replays_a"] == 0
+
+
+def _refuse_first_post(posts: list[str], refusal: str) -> Any:
+    """A Playwright route handler: the first POST gets a 503 with `refusal`, the rest go through."""
+
+    def handle(route: Any) -> None:
+        if route.request.method != "POST":
+            route.continue_()
+            return
+        posts.append(route.request.url)
+        if len(posts) == 1:
+            route.fulfill(status=503, content_type="application/json", body=refusal)
+        else:
+            route.continue_()
+
+    return handle
+
+
+def test_joining_retries_a_busy_server_but_not_a_refusal(browser: Any, served: Any) -> None:
+    """503 "busy" (nothing stored) is retried until the join goes through; 503 "paused" is an
+    answer: shown at once, not retried."""
+    import json
+
+    srv = served()
+    for first_error, expect_joined in (("busy", True), ("paused", False)):
+        posts: list[str] = []
+        once_refused = _refuse_first_post(posts, json.dumps({"error": first_error,
+                                                             "detail": f"test says {first_error}"}))
+
+        ctx = browser.new_context()
+        page = ctx.new_page()
+        try:
+            page.route("**/api/v1/participants", once_refused)
+            page.goto(f"{srv.url}/?PROLIFIC_PID=join-{first_error}")
+            page.check("#consent-box")
+            page.click("#consent-go")
+            if expect_joined:
+                page.wait_for_selector("#step-demographics:not([hidden])", timeout=10000)
+                assert len(posts) == 2
+            else:
+                page.wait_for_selector("#step-message:not([hidden])", timeout=10000)
+                assert "test says paused" in page.inner_text("#message-text")
+                page.wait_for_timeout(1500)  # longer than the first retry's back-off
+                assert len(posts) == 1
+        finally:
+            ctx.close()
+    with srv.app.extensions["gesturelab"].db.reading() as s:
+        joined = {p.external_id for p in s.query(Participant)}
+    assert joined == {"join-busy"}
