@@ -232,6 +232,7 @@ def dashboard_data(st: runs.State) -> dict[str, Any]:
         "trials_answered": int(answered), "rates": [],
         "rates_source": "analysis.recognition (all answered test trials, before exclusions)",
         "excluded": [], "flags": [], "analysis_error": None,
+        "generated_at": utcnow().strftime("%H:%M:%S"),
     }
     if not rows:
         return d

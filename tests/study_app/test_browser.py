@@ -274,3 +274,37 @@ def test_joining_retries_a_busy_server_but_not_a_refusal(browser: Any, served: A
     with srv.app.extensions["gesturelab"].db.reading() as s:
         joined = {p.external_id for p in s.query(Participant)}
     assert joined == {"join-busy"}
+
+
+def test_dashboard_refreshes_counts_rates_and_flags_live(browser: Any, served: Any, db_url: str) -> None:
+    """An open dashboard shows a participant who finished after it was loaded, without a reload:
+    the counters, the rates and the quality flags (its clock is driven by Playwright)."""
+    from study_app.bots import simulate
+
+    srv = served(**SMALL)
+    assert CliRunner().invoke(admin_cmd, ["set-password", "--db", db_url, "--password-stdin"],
+                              input="researcher-pass\n").exit_code == 0
+    ctx = browser.new_context()
+    page = ctx.new_page()
+    try:
+        page.clock.install()
+        page.goto(f"{srv.url}/admin/")
+        page.fill("input[name=password]", "researcher-pass")
+        page.click("button[type=submit]")
+        page.wait_for_selector("#rates")
+        assert page.inner_text("[data-k='by_status.completed']") == "0"
+        assert page.locator("#flags tr").count() == 1  # the header only
+        (bot,) = simulate(srv.url, 1, seed=5)
+        page.clock.run_for(10_500)
+        page.wait_for_function("(ext) => document.querySelector('#flags').innerText.includes(ext)",
+                               arg=bot["external_id"], timeout=10000)
+        assert page.inner_text("[data-k='by_status.completed']") == "1"
+        assert page.inner_text("[data-k='trials_answered']") == str(bot["answers"])
+        assert page.locator("#rates tr").count() > 1
+        # logged out elsewhere: the next refresh says so instead of showing a login form inside
+        page.context.clear_cookies()
+        page.clock.run_for(10_500)
+        page.wait_for_function("() => document.querySelector('#refreshed').innerText.includes('log in again')",
+                               timeout=10000)
+    finally:
+        ctx.close()
