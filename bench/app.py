@@ -313,7 +313,8 @@ def main() -> None:
     ap.add_argument("--offered", type=float, default=360.0,
                     help="answers/s the paced participants would give with instant replies (think time = "
                          "participants / offered; the replies' latency lowers what they really give)")
-    ap.add_argument("--db", default=None, help="database URL (default: a fresh SQLite file)")
+    ap.add_argument("--db", default=None,
+                    help="database URL (default: a fresh SQLite file); earlier runs in it are left out of the checks")
     ap.add_argument("--health-seconds", type=float, default=4.0)
     ap.add_argument("--seconds", type=float, default=15.0, help="measured window of each participant run")
     ap.add_argument("--warmup", type=float, default=3.0, help="seconds before the window (ramp-up, not counted)")
@@ -383,13 +384,15 @@ def main() -> None:
         from study_app.db import normalise_url
 
         eng = create_engine(normalise_url(db))
-        with eng.connect() as conn:
-            stored = conn.execute(text("select count(*) from responses")).scalar_one()
-            distinct = conn.execute(text("select count(distinct trial_id) from responses")).scalar_one()
-            per = dict(conn.execute(text("select participant_id, count(*) from responses group by participant_id")).all())
+        with eng.connect() as conn:  # this run's participants only: --db may hold earlier runs
+            per = {pid: (n, d) for pid, n, d in conn.execute(text(
+                "select participant_id, count(*), count(distinct trial_id) from responses group by participant_id"))}
         eng.dispose()
+        ours = {r["participant_id"] for r in all_res}
+        stored = sum(per[pid][0] for pid in ours if pid in per)
+        distinct = sum(per[pid][1] for pid in ours if pid in per)
         acked = sum(r["answers"] for r in all_res)
-        mismatched = sum(1 for r in all_res if per.get(r["participant_id"], 0) != r["answers"])
+        mismatched = sum(1 for r in all_res if per.get(r["participant_id"], (0, 0))[0] != r["answers"])
         lost, dup = acked - distinct, stored - distinct
         print(f"\nstored rows {stored}, distinct trials {distinct}, answers acknowledged {acked}, "
               f"participants whose stored count differs {mismatched}")
