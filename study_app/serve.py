@@ -119,6 +119,11 @@ def _run_gunicorn(app: Flask, host: str, port: int, threads: int, workers: int, 
         def load_config(self) -> None:
             for key, value in options.items():
                 self.cfg.set(key, value)
+            if "control_socket_disable" in self.cfg.settings:
+                # gunicorn >= 25.1 opens a control socket at one path per user ($HOME/.gunicorn/
+                # gunicorn.ctl): two studies served on one machine would take each other's. We
+                # document no use of it, so it stays closed.
+                self.cfg.set("control_socket_disable", True)
 
         def load(self) -> Flask:
             return app

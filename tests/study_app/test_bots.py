@@ -98,7 +98,9 @@ def test_gesturelab_serve(stimuli_dir: Any, db_url: str, tmp_path: Any, server: 
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    env = dict(os.environ, GESTURELAB_ALLOW_BOTS="1")
+    home = tmp_path / "home"
+    env = dict(os.environ, GESTURELAB_ALLOW_BOTS="1", HOME=str(home))
+    env.pop("XDG_RUNTIME_DIR", None)
     proc = subprocess.Popen([sys.executable, "-m", "gesturelab.cli", "serve", "--stimuli", str(stimuli_dir),
                              "--db", db_url, "--port", str(port), "--threads", "3", "--workers", str(workers),
                              "--server", server],
@@ -119,6 +121,7 @@ def test_gesturelab_serve(stimuli_dir: Any, db_url: str, tmp_path: Any, server: 
         proc.send_signal(signal.SIGTERM)
         out = proc.communicate(timeout=20)[0].decode()
     assert proc.returncode == 0, out
+    assert not (home / ".gunicorn").exists()  # no per-user control socket another server could take
     with pytest.raises(requests.ConnectionError):  # nothing listens any more: the workers are gone too
         requests.get(f"http://127.0.0.1:{port}/healthz", timeout=2)
 
