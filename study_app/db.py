@@ -14,13 +14,14 @@ import fcntl
 import os
 import queue
 import threading
+import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager, nullcontext
 from pathlib import Path
 from typing import Any, TypeVar
 
 from sqlalchemy import Connection, Engine, create_engine, event, select, text
-from sqlalchemy.exc import IntegrityError
+from sqlalchemy.exc import DisconnectionError, IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
 from .models import SCHEMA_VERSION, Base, SchemaVersion
@@ -69,7 +70,44 @@ def make_engine(url: str, *, autocommit: bool = False) -> Engine:
 
         return engine
     extra: dict[str, Any] = {"isolation_level": "AUTOCOMMIT"} if autocommit else {}
-    return create_engine(url, pool_size=20, max_overflow=40, pool_pre_ping=True, **extra)
+    engine = create_engine(url, pool_size=20, max_overflow=40, **extra)
+    _ping_when_idle(engine)
+    return engine
+
+
+# A pooled PostgreSQL connection unused for this long is tested before use (module level so
+# tests can change it).
+PING_AFTER_IDLE_S = 30.0
+
+
+def _ping_when_idle(engine: Engine) -> None:
+    """Test a pooled connection before use only if it sat idle for PING_AFTER_IDLE_S.
+
+    Why not `pool_pre_ping`: it pings on every checkout, and the hot paths check out two or three
+    connections a request; in process that halved PostgreSQL's answers/s (bench: 145 against
+    260). A connection that sat idle (the server restarted or dropped it meanwhile) is still
+    tested and replaced; one that died within the last seconds fails its request, which the
+    participant page retries (server errors are retried; the API is idempotent).
+    """
+
+    @event.listens_for(engine, "checkin")
+    def _idle_from(_dbapi_conn, record) -> None:  # type: ignore[no-untyped-def]
+        record.info["idle_since"] = time.monotonic()
+
+    @event.listens_for(engine, "checkout")
+    def _ping(dbapi_conn, record, _proxy) -> None:  # type: ignore[no-untyped-def]
+        since = record.info.get("idle_since")
+        if since is None or time.monotonic() - since < PING_AFTER_IDLE_S:
+            return  # just opened, or used moments ago
+        try:
+            cur = dbapi_conn.cursor()
+            cur.execute("SELECT 1")
+            cur.close()
+            if not dbapi_conn.autocommit:
+                dbapi_conn.rollback()  # end the transaction the ping opened
+        except engine.dialect.dbapi.Error as e:  # type: ignore[union-attr]
+            # the pool discards this connection and checks out (or opens) another
+            raise DisconnectionError(f"pooled connection is dead: {e}") from e
 
 
 def init_schema(engine: Engine) -> int:

@@ -199,3 +199,56 @@ def test_postgres_hot_reads_open_no_transaction(postgres_url: str) -> None:
             assert s.connection().connection.dbapi_connection.get_transaction_status() == ext.TRANSACTION_STATUS_INTRANS
     finally:
         db.dispose()
+
+
+def _kill_other_backends(url: str) -> None:
+    eng = create_engine(url, isolation_level="AUTOCOMMIT")
+    with eng.connect() as c:
+        c.exec_driver_sql("SELECT pg_terminate_backend(pid) FROM pg_stat_activity "
+                          "WHERE datname = current_database() AND pid <> pg_backend_pid()")
+    eng.dispose()
+
+
+@pytest.mark.postgres
+def test_postgres_idle_connection_is_tested_and_replaced(postgres_url: str, monkeypatch: Any) -> None:
+    """A pooled connection that sat idle past PING_AFTER_IDLE_S is pinged at checkout; a dead one
+    (here: its server process killed) is replaced without the request noticing."""
+    from study_app import db as db_module
+
+    monkeypatch.setattr(db_module, "PING_AFTER_IDLE_S", 0.0)
+    db = db_module.Database(postgres_url)
+    try:
+        for engine_use in (db.read_cursor, db.reading):
+            with engine_use() as first:
+                assert first is not None
+            _kill_other_backends(postgres_url)
+            with db.read_cursor() as cur:
+                cur.execute("SELECT count(*) FROM participants")
+                assert cur.fetchone()[0] == 0
+            with db.reading() as s:
+                assert s.scalar(select(Study.id).limit(1)) is None
+    finally:
+        db.dispose()
+
+
+@pytest.mark.postgres
+def test_postgres_busy_connection_is_not_pinged(postgres_url: str, monkeypatch: Any) -> None:
+    """Connections used moments ago go straight to work (no round trip for a ping): if one died
+    meanwhile, that one request fails (the page retries) and the pool drops it."""
+    import psycopg2
+
+    from study_app import db as db_module
+
+    monkeypatch.setattr(db_module, "PING_AFTER_IDLE_S", 3600.0)
+    db = db_module.Database(postgres_url)
+    try:
+        with db.read_cursor() as cur:
+            cur.execute("SELECT 1")
+        _kill_other_backends(postgres_url)
+        with pytest.raises(psycopg2.OperationalError), db.read_cursor() as cur:
+            cur.execute("SELECT 1")
+        with db.read_cursor() as cur:
+            cur.execute("SELECT 2")
+            assert cur.fetchone()[0] == 2
+    finally:
+        db.dispose()
