@@ -68,7 +68,15 @@ class Prepared:
         return cursor
 
     def run_many(self, cursor: Any, rows: list[Mapping[str, Any]]) -> None:
-        cursor.executemany(self.sql, [self.params(r) for r in rows])
+        params = [self.params(r) for r in rows]
+        if type(cursor).__module__.startswith("psycopg2"):
+            # psycopg2's executemany is one round trip per row; a join inserts its whole trial
+            # list while it holds the study lock, so there it is one round trip for all.
+            from psycopg2.extras import execute_batch
+
+            execute_batch(cursor, self.sql, params, page_size=max(1, len(params)))
+        else:
+            cursor.executemany(self.sql, params)
 
 
 def prepare(stmt: ClauseElement, dialect: Dialect) -> Prepared:
