@@ -50,6 +50,7 @@ class Prepared:
     names: tuple[str, ...]            # bind names in the order of the placeholders
     positional: bool                  # qmark/format paramstyles take a tuple, named ones a dict
     processors: tuple[tuple[str, Callable[[Any], Any]], ...]
+    batch_rows: bool = False          # psycopg2: send many rows in one round trip (run_many)
 
     def params(self, values: Mapping[str, Any]) -> tuple[Any, ...] | dict[str, Any]:
         """The DB-API parameters for `values` (a mapping of bind name to Python value)."""
@@ -69,7 +70,7 @@ class Prepared:
 
     def run_many(self, cursor: Any, rows: list[Mapping[str, Any]]) -> None:
         params = [self.params(r) for r in rows]
-        if type(cursor).__module__.startswith("psycopg2"):
+        if self.batch_rows:
             # psycopg2's executemany is one round trip per row; a join inserts its whole trial
             # list while it holds the study lock, so there it is one round trip for all.
             from psycopg2.extras import execute_batch
@@ -94,7 +95,8 @@ def prepare(stmt: ClauseElement, dialect: Dialect) -> Prepared:
         proc = bp.type.dialect_impl(dialect).bind_processor(dialect)
         if proc is not None:
             procs.append((name, proc))
-    return Prepared(str(compiled), names, bool(dialect.positional), tuple(procs))
+    return Prepared(str(compiled), names, bool(dialect.positional), tuple(procs),
+                    batch_rows=dialect.driver == "psycopg2")
 
 
 # A token's participant with its whole list and answers in ONE query (a participant without trials

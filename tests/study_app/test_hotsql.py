@@ -25,6 +25,8 @@ def test_every_hot_statement_compiles_with_named_binds_only(url: str) -> None:
         assert all(not n.startswith("%(") for n in prep.names), name
     # joins lock the study row where there are row locks; SQLite's BEGIN IMMEDIATE does it there
     assert ("FOR UPDATE" in st.lock_study.sql) == url.startswith("postgresql")
+    # psycopg2's executemany is a round trip a row: a join's trial list goes as one batch there
+    assert st.insert_trial.batch_rows == url.startswith("postgresql")
     # SQLite stores DateTime as text: the bind processor formats it, the same as the ORM does
     if url.startswith("sqlite"):
         when = datetime(2026, 12, 12, 21, 45, 3, 120)
