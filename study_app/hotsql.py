@@ -145,7 +145,8 @@ EXPIRE_RESERVATIONS = (update(_P).where(_P.c.study_id == _sid, _P.c.status == bi
                                         _P.c.reserved_until < bindparam("now", type_=DateTime()))
                        .values(status=bindparam("v_abandoned", type_=String()),
                                held_slot=bindparam("v_none", type_=Integer())))
-COUNT_HELD = select(func.count()).select_from(_P).where(_P.c.study_id == _sid, _P.c.held_slot.is_not(None))
+_COUNT_HELD = (select(func.count()).select_from(_P).where(_P.c.study_id == _sid, _P.c.held_slot.is_not(None))
+               .scalar_subquery())
 _Q = _P.alias("q")
 _0, _1 = literal_column("0", Integer()), literal_column("1", Integer())  # inline, not binds
 _after_gap = (select(func.min(_P.c.held_slot) + _1)
@@ -154,8 +155,9 @@ _after_gap = (select(func.min(_P.c.held_slot) + _1)
               .scalar_subquery())
 # the smallest design row nobody holds: 0 if free, else one past the first held row whose
 # successor is free (the unique (study_id, held_slot) index answers both probes)
-FIRST_FREE_SLOT = select(case((~exists().where(_P.c.study_id == _sid, _P.c.held_slot == _0), _0),
-                              else_=_after_gap))
+_FIRST_FREE = case((~exists().where(_P.c.study_id == _sid, _P.c.held_slot == _0), _0), else_=_after_gap)
+# (rows held, the first free row) in one round trip: a join asks both while it holds the study lock
+HELD_AND_FIRST_FREE = select(_COUNT_HELD.label("held"), _FIRST_FREE.label("first_free"))
 _PARTICIPANT_COLUMNS = ("id", "study_id", "external_id", "study_ext", "session_ext", "token_hash", "seed", "slot",
                         "held_slot", "status", "n_options", "created_at", "last_seen_at", "reserved_until",
                         "user_agent")
@@ -183,7 +185,6 @@ class Statements:
         self.participant_by_external = prepare(PARTICIPANT_BY_EXTERNAL, dialect)
         self.lock_study = prepare(LOCK_STUDY, dialect)
         self.expire_reservations = prepare(EXPIRE_RESERVATIONS, dialect)
-        self.count_held = prepare(COUNT_HELD, dialect)
-        self.first_free_slot = prepare(FIRST_FREE_SLOT, dialect)
+        self.held_and_first_free = prepare(HELD_AND_FIRST_FREE, dialect)
         self.insert_participant = prepare(INSERT_PARTICIPANT, dialect)
         self.insert_trial = prepare(INSERT_TRIAL, dialect)

@@ -98,8 +98,9 @@ def create_participant(state: State, body: Any, bearer: str | None, user_agent: 
     sql, sid = state.sql, state.study_id
 
     def create(cur: Any) -> tuple[int, dict[str, Any]]:
+        # Only what picks the design row runs under the study lock (from lock_study to the
+        # commit); an external id taken meanwhile by another join is caught by its unique index.
         now = utcnow()
-        paused = sql.lock_study.run(cur, {"study_id": sid}).fetchone()[0]
         if ext is not None:
             old = sql.participant_by_external.run(cur, {"study_id": sid, "external_id": ext}).fetchone()
             if old is not None:
@@ -109,13 +110,14 @@ def create_participant(state: State, body: Any, bearer: str | None, user_agent: 
                 raise ApiError(409, "already_started",
                                f"a run for external_id {ext!r} exists; continue it in the browser "
                                "where it was started (its token is required to resume)")
-        if paused:
+        if sql.lock_study.run(cur, {"study_id": sid}).fetchone()[0]:
             raise ApiError(503, "paused", "the study is paused; please try again later")
         sql.expire_reservations.run(cur, {"study_id": sid, "active": "active", "now": now,
                                           "v_abandoned": "abandoned", "v_none": None})
-        if sql.count_held.run(cur, {"study_id": sid}).fetchone()[0] >= state.cfg.target_participants:
+        held, slot = sql.held_and_first_free.run(cur, {"study_id": sid}).fetchone()
+        if held >= state.cfg.target_participants:
             raise ApiError(503, "study_full", "the study has all the participants it needs")
-        slot = int(sql.first_free_slot.run(cur, {"study_id": sid}).fetchone()[0])
+        slot = int(slot)
         token, pid = new_token(), secrets.token_hex(8)
         seed = secrets.randbelow(2**31 - 1)
         sql.insert_participant.run(cur, {

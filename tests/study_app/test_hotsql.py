@@ -111,8 +111,7 @@ def test_first_free_slot_is_the_smallest_row_nobody_holds(app: Any, held: tuple[
         s.add(Participant(id="elsewhere", study_id=other.id, token_hash="he", seed=0, slot=free,
                           held_slot=free, status="active", n_options=12, reserved_until=now))
     with st.db.read_cursor() as cur:
-        got = st.sql.first_free_slot.run(cur, {"study_id": st.study_id}).fetchone()[0]
-        n = st.sql.count_held.run(cur, {"study_id": st.study_id}).fetchone()[0]
+        n, got = st.sql.held_and_first_free.run(cur, {"study_id": st.study_id}).fetchone()
     assert (got, n) == (free, len(held))
 
 

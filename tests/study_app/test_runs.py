@@ -212,6 +212,29 @@ def test_many_server_processes_joining_at_once_get_distinct_slots(make_app: Any)
         assert sorted(p.held_slot for p in s.query(Participant)) == list(range(n))
 
 
+def test_one_external_id_joining_from_many_processes_at_once_gets_one_run(make_app: Any) -> None:
+    """The same Prolific id from several server processes at the same instant (a double click
+    across tabs): one run is created, every other request is told it exists."""
+    apps = [make_app() for _ in range(4)]
+    barrier = threading.Barrier(len(apps) * 2)
+    codes: list[int] = []
+
+    def join(app: Any) -> None:
+        client = app.test_client()
+        barrier.wait()
+        codes.append(client.post("/api/v1/participants", json={"consent": True, "external_id": "dup-1"}
+                                 ).status_code)
+
+    ths = [threading.Thread(target=join, args=(a,)) for a in apps for _ in range(2)]
+    for th in ths:
+        th.start()
+    for th in ths:
+        th.join()
+    assert Counter(codes) == {201: 1, 409: len(ths) - 1}
+    with apps[0].extensions["gesturelab"].db.reading() as s:
+        assert [p.external_id for p in s.query(Participant)] == ["dup-1"]
+
+
 def _post_at_barrier(barrier: threading.Barrier, codes: list[int], url: str, headers: dict[str, str],
                      body: dict[str, Any]) -> None:
     import requests
