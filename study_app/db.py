@@ -84,8 +84,8 @@ def _ping_when_idle(engine: Engine) -> None:
     """Test a pooled connection before use only if it sat idle for PING_AFTER_IDLE_S.
 
     Why not `pool_pre_ping`: it pings on every checkout, and the hot paths check out two or three
-    connections a request; in process that halved PostgreSQL's answers/s (bench: 145 against
-    260). A connection that sat idle (the server restarted or dropped it meanwhile) is still
+    connections a request, each ping a round trip (alternating in-process runs: 145-176 answers/s
+    with it, 165-232 without; bench/app.py at 200 paced: 273 -> 337). A connection that sat idle (the server restarted or dropped it meanwhile) is still
     tested and replaced; one that died within the last seconds fails its request, which the
     participant page retries (server errors are retried; the API is idempotent).
     """
