@@ -41,6 +41,7 @@ bench: setup
 	PYOPENGL_PLATFORM=egl $(PY) bench/synthesis.py
 	PYOPENGL_PLATFORM=egl $(PY) bench/render.py
 	$(PY) bench/app.py
+	$(PY) bench/dashboard.py
 	$(PY) bench/analysis.py
 
 clean:

@@ -174,10 +174,11 @@ def quality_flags(rows: list[dict[str, Any]], flags: Any, streaks: Any, streak_f
     by: dict[str, list[dict[str, Any]]] = defaultdict(list)
     for r in rows:
         by[r["participant_id"]].append(r)
+    per = flags.to_dict("index")  # not flags.loc per participant: each copies the frame's attrs
     out = []
     for pid, rs in by.items():
         failures = sum(1 for r in rs if r["video_failed"])
-        f = flags.loc[pid] if pid in flags.index else None
+        f = per.get(pid)
         longest = int(streaks.get(pid, 0))
         text = [FLAG_TEXT[c] for c in (f["reasons"].split(";") if f is not None and f["reasons"] else [])
                 if c in FLAG_TEXT]
@@ -216,6 +217,7 @@ def dashboard_data(st: runs.State) -> dict[str, Any]:
 
     from analysis.diagnostics import side_streaks
     from analysis.exclude import apply_exclusions, participant_flags
+    from analysis.load import load_responses
     from analysis.recognition import recognition_table
 
     cfg = st.cfg
@@ -237,7 +239,8 @@ def dashboard_data(st: runs.State) -> dict[str, Any]:
     if not rows:
         return d
     try:
-        df = pd.read_csv(io.StringIO(export.to_csv(rows)))
+        # validated once here: each analysis function below would otherwise validate it again
+        df = load_responses(pd.read_csv(io.StringIO(export.to_csv(rows))))
         d["flags"] = quality_flags(rows, participant_flags(df, cfg.exclusions), side_streaks(df), cfg.streak_flag)
         d["excluded"] = apply_exclusions(df, cfg.exclusions).log.to_dict("records")
         tests = df[(df["kind"] == "test") & (df["video_failed"] == 0)]

@@ -61,59 +61,71 @@ def _engine(db: str | Engine) -> tuple[Engine, bool]:
     return engine, True
 
 
+_T, _P, _R, _S = Trial.__table__, Participant.__table__, Response.__table__, Study.__table__
+_TRIAL = ("index", "id", "pair_id", "kind", "base", "true_dimension", "true_direction", "magnitude",
+          "clip_a", "clip_b", "swapped", "left_role", "expected_dimension", "expected_direction", "video_failed")
+_PARTICIPANT = ("id", "external_id", "status", "n_options", "created_at", "completed_at")
+_RESPONSE = ("trial_id", "dimension", "direction", "rt_ms", "answered_at", "replays_a", "replays_b",
+             "watch_coverage", "blur_count", "screen_width", "screen_height")
+
+
 def export_rows(db: str | Engine, study: str | None = None) -> list[dict[str, Any]]:
-    """Rows (dicts in COLUMNS order) of every answered or video-failed trial, by participant and index."""
+    """Rows (dicts in COLUMNS order) of every answered or video-failed trial, by participant and index.
+
+    One Core query over the ORM's tables (the dashboard runs this every refresh: ORM objects for
+    every trial, participant and answer cost about three times as much).
+    """
     engine, own = _engine(db)
     try:
-        q = (select(Trial, Participant, Study.name, Response)
-             .join(Participant, Trial.participant_id == Participant.id)
-             .join(Study, Participant.study_id == Study.id)
-             .outerjoin(Response, Response.trial_id == Trial.id)
-             .where(or_(Response.trial_id.is_not(None), Trial.video_failed.is_(True)))
-             .order_by(Study.name, Participant.created_at, Participant.id, Trial.index))
+        q = (select(*(_T.c[c].label(f"t_{c}") for c in _TRIAL), *(_P.c[c].label(f"p_{c}") for c in _PARTICIPANT),
+                    _S.c.name.label("study"), *(_R.c[c].label(f"r_{c}") for c in _RESPONSE))
+             .select_from(_T.join(_P, _T.c.participant_id == _P.c.id).join(_S, _P.c.study_id == _S.c.id)
+                          .outerjoin(_R, _R.c.trial_id == _T.c.id))
+             .where(or_(_R.c.trial_id.is_not(None), _T.c.video_failed.is_(True)))
+             .order_by(_S.c.name, _P.c.created_at, _P.c.id, _T.c.index))
         if study is not None:
-            q = q.where(Study.name == study)
+            q = q.where(_S.c.name == study)
         with engine.connect() as conn:
-            from sqlalchemy.orm import Session
-            with Session(bind=conn) as s:
-                return [_row(t, p, name, r) for t, p, name, r in s.execute(q)]
+            return [_row(m) for m in conn.execute(q).mappings()]
     finally:
         if own:
             engine.dispose()
 
 
-def _row(t: Trial, p: Participant, study: str, r: Response | None) -> dict[str, Any]:
-    if t.kind == "catch":
+def _row(m: Any) -> dict[str, Any]:
+    kind = m["t_kind"]
+    if kind == "catch":
         exp_dim, exp_dir = None, None
-    elif t.kind == "attention":
-        exp_dim, exp_dir = t.expected_dimension, t.expected_direction
+    elif kind == "attention":
+        exp_dim, exp_dir = m["t_expected_dimension"], m["t_expected_direction"]
     else:
-        exp_dim, exp_dir = t.true_dimension, t.true_direction
-    failed = t.video_failed and r is None
-    rd = None if r is None else r.dimension
-    rdir = None if r is None else r.direction
-    cdim = None if failed else _b(rd == exp_dim)
-    corr = None if failed else _b(rd == exp_dim and rdir == exp_dir)
+        exp_dim, exp_dir = m["t_true_dimension"], m["t_true_direction"]
+    answered = m["r_trial_id"] is not None
+    failed = m["t_video_failed"] and not answered
+    rd, rdir = m["r_dimension"], m["r_direction"]
+
+    def answer(key: str) -> Any:
+        return m[key] if answered else None
+
     row = {
-        "participant_id": p.id, "external_id": p.external_id, "trial_index": t.index,
-        "trial_id": t.id, "pair_id": t.pair_id, "kind": t.kind, "base": t.base,
-        "true_dimension": t.true_dimension, "true_direction": t.true_direction,
-        "magnitude": t.magnitude, "clip_a": t.clip_a, "clip_b": t.clip_b,
-        "response_dimension": rd, "response_direction": rdir, "correct_dimension": cdim,
-        "correct": corr, "rt_ms": None if r is None else r.rt_ms,
-        "answered_at": iso(r.answered_at) if r is not None else None,
-        "study": study, "participant_status": p.status, "swapped": _b(t.swapped),
-        "left_role": t.left_role, "n_options": p.n_options,
+        "participant_id": m["p_id"], "external_id": m["p_external_id"], "trial_index": m["t_index"],
+        "trial_id": m["t_id"], "pair_id": m["t_pair_id"], "kind": kind, "base": m["t_base"],
+        "true_dimension": m["t_true_dimension"], "true_direction": m["t_true_direction"],
+        "magnitude": m["t_magnitude"], "clip_a": m["t_clip_a"], "clip_b": m["t_clip_b"],
+        "response_dimension": rd, "response_direction": rdir,
+        "correct_dimension": None if failed else _b(rd == exp_dim),
+        "correct": None if failed else _b(rd == exp_dim and rdir == exp_dir),
+        "rt_ms": answer("r_rt_ms"), "answered_at": iso(m["r_answered_at"]) if answered else None,
+        "study": m["study"], "participant_status": m["p_status"], "swapped": _b(m["t_swapped"]),
+        "left_role": m["t_left_role"], "n_options": m["p_n_options"],
         # only attention trials carry an expected answer column (agreed with analysis.load)
-        "expected_dimension": exp_dim if t.kind == "attention" else None,
-        "expected_direction": exp_dir if t.kind == "attention" else None,
-        "replays_a": None if r is None else r.replays_a, "replays_b": None if r is None else r.replays_b,
-        "watch_coverage": None if r is None else r.watch_coverage,
-        "blur_count": None if r is None else r.blur_count,
-        "screen_width": None if r is None else r.screen_width,
-        "screen_height": None if r is None else r.screen_height,
-        "video_failed": _b(t.video_failed), "participant_started_at": iso(p.created_at),
-        "participant_completed_at": iso(p.completed_at),
+        "expected_dimension": exp_dim if kind == "attention" else None,
+        "expected_direction": exp_dir if kind == "attention" else None,
+        "replays_a": answer("r_replays_a"), "replays_b": answer("r_replays_b"),
+        "watch_coverage": answer("r_watch_coverage"), "blur_count": answer("r_blur_count"),
+        "screen_width": answer("r_screen_width"), "screen_height": answer("r_screen_height"),
+        "video_failed": _b(m["t_video_failed"]), "participant_started_at": iso(m["p_created_at"]),
+        "participant_completed_at": iso(m["p_completed_at"]),
     }
     return {c: row[c] for c in COLUMNS}
 
