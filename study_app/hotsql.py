@@ -137,9 +137,9 @@ COMPLETE_RECLAIM = (update(_P).where(_P.c.id == bindparam("pid", type_=String())
 _sid = bindparam("study_id", type_=Integer())
 PARTICIPANT_BY_EXTERNAL = select(_P.c.id, _P.c.token_hash, _P.c.status, _P.c.slot, _P.c.held_slot).where(
     _P.c.study_id == _sid, _P.c.external_id == bindparam("external_id", type_=String()))
-# Joining takes the study's row lock first (FOR UPDATE; SQLite has no row locks and needs none,
-# its BEGIN IMMEDIATE already serialises writers): several server processes then pick free slots
-# one after the other instead of racing for the same one.
+# Joining takes the study's row lock before it picks a design row (FOR UPDATE; SQLite has no row
+# locks and needs none, its BEGIN IMMEDIATE already serialises writers): several server processes
+# then pick free rows one after the other instead of racing for the same one.
 LOCK_STUDY = select(_S.c.paused).where(_S.c.id == _sid).with_for_update()
 EXPIRE_RESERVATIONS = (update(_P).where(_P.c.study_id == _sid, _P.c.status == bindparam("active", type_=String()),
                                         _P.c.reserved_until < bindparam("now", type_=DateTime()))

@@ -114,10 +114,10 @@ def create_participant(state: State, body: Any, bearer: str | None, user_agent: 
             raise ApiError(503, "paused", "the study is paused; please try again later")
         sql.expire_reservations.run(cur, {"study_id": sid, "active": "active", "now": now,
                                           "v_abandoned": "abandoned", "v_none": None})
-        held, slot = sql.held_and_first_free.run(cur, {"study_id": sid}).fetchone()
+        held, first_free = sql.held_and_first_free.run(cur, {"study_id": sid}).fetchone()
         if held >= state.cfg.target_participants:
             raise ApiError(503, "study_full", "the study has all the participants it needs")
-        slot = int(slot)
+        slot = int(first_free)
         token, pid = new_token(), secrets.token_hex(8)
         seed = secrets.randbelow(2**31 - 1)
         sql.insert_participant.run(cur, {
@@ -140,7 +140,7 @@ def create_participant(state: State, body: Any, bearer: str | None, user_agent: 
         try:
             return state.db.run_write(create)
         except state.db.integrity_errors:
-            continue  # safety net: joins are serialised by the study lock, so a clash only looks again
+            continue  # the same external id joined meanwhile (looked up before the lock): look again
     raise ApiError(503, "busy", "could not reserve a place in the design; please retry")
 
 
