@@ -30,7 +30,15 @@ DEFAULT_DB_URL = "sqlite:///gesturelab.db"
 
 # version -> SQL statements that bring version-1 to version (additive only: new tables via
 # create_all, new nullable columns via ALTER TABLE ... ADD COLUMN).
-MIGRATIONS: dict[int, list[str]] = {}
+MIGRATIONS: dict[int, list[str]] = {
+    # v2: what issue 9 asked to be measured and exported (docs/study-app.md, "Schema versions")
+    2: ["ALTER TABLE participants ADD COLUMN preflight JSON",
+        "ALTER TABLE trials ADD COLUMN duration_a_s FLOAT",
+        "ALTER TABLE trials ADD COLUMN duration_b_s FLOAT",
+        "ALTER TABLE responses ADD COLUMN rt_shown_ms INTEGER",
+        "ALTER TABLE responses ADD COLUMN visible_a FLOAT",
+        "ALTER TABLE responses ADD COLUMN visible_b FLOAT"],
+}
 
 
 def normalise_url(url: str) -> str:

@@ -23,7 +23,7 @@ from sqlalchemy import (
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 
 
 def utcnow() -> datetime:
@@ -72,6 +72,7 @@ class Participant(Base):
     demographics: Mapped[dict | None] = mapped_column(JSON)
     questionnaire: Mapped[dict | None] = mapped_column(JSON)
     user_agent: Mapped[str | None] = mapped_column(String(512))
+    preflight: Mapped[dict | None] = mapped_column(JSON)           # v2: the pre-flight check's result
     trials: Mapped[list[Trial]] = relationship(back_populates="participant", order_by="Trial.index")
 
 
@@ -95,6 +96,8 @@ class Trial(Base):
     expected_direction: Mapped[int | None] = mapped_column(Integer)
     video_failed: Mapped[bool] = mapped_column(Boolean, default=False)
     replaces: Mapped[str | None] = mapped_column(String(32))
+    duration_a_s: Mapped[float | None] = mapped_column(Float)     # v2: clip durations as shown
+    duration_b_s: Mapped[float | None] = mapped_column(Float)
     participant: Mapped[Participant] = relationship(back_populates="trials")
 
 
@@ -113,6 +116,9 @@ class Response(Base):
     screen_height: Mapped[int | None] = mapped_column(Integer)
     video_failed: Mapped[bool] = mapped_column(Boolean, default=False)
     detail: Mapped[str | None] = mapped_column(Text)
+    rt_shown_ms: Mapped[int | None] = mapped_column(Integer)      # v2: from the trial shown to the answer
+    visible_a: Mapped[float | None] = mapped_column(Float)        # v2: fraction of A's playback seen
+    visible_b: Mapped[float | None] = mapped_column(Float)        #     in the viewport (B likewise)
     answered_at: Mapped[datetime] = mapped_column(DateTime, default=utcnow)
 
 

@@ -108,3 +108,35 @@ def test_set_password_prompt(tmp_path: Path) -> None:
     r = CliRunner().invoke(admin_cmd, ["set-password", "--db", url], input="a long password\ndifferent one\n"
                            "x\nx\n")
     assert r.exit_code != 0 or "match" in r.output.lower()
+
+
+def test_version_1_database_upgrades_in_place(db_url: str, stimuli_dir: Path, helpers: Any) -> None:
+    """A database written by schema version 1 gets the v2 columns and keeps every row."""
+    from study_app.db import MIGRATIONS
+
+    app = create_app(helpers.study_config(), stimuli_dir=stimuli_dir, db_url=db_url)
+    client = app.test_client()
+    pid, auth = helpers.new_participant(client)
+    app.extensions["gesturelab"].db.dispose()
+    eng = create_engine(db_url)
+    added = [stmt.split()[2:6:3] for stmt in MIGRATIONS[2]]  # [table, column]
+    with eng.begin() as c:  # make it a version-1 database again
+        for table, column in added:
+            c.execute(text(f"ALTER TABLE {table} DROP COLUMN {column}"))
+        c.execute(text("DELETE FROM schema_version"))
+        c.execute(text("INSERT INTO schema_version (version, applied_at) VALUES (1, CURRENT_TIMESTAMP)"))
+        n_trials = c.execute(text("select count(*) from trials")).scalar()
+    assert all(col not in {x["name"] for x in inspect(eng).get_columns(t)} for t, col in added)
+    eng.dispose()
+    app2 = create_app(helpers.study_config(), stimuli_dir=stimuli_dir, db_url=db_url)
+    eng = create_engine(db_url)
+    for table, column in added:
+        assert column in {x["name"] for x in inspect(eng).get_columns(table)}
+    with eng.connect() as c:
+        assert c.execute(text("select max(version) from schema_version")).scalar() == SCHEMA_VERSION == 2
+        assert c.execute(text("select count(*) from trials")).scalar() == n_trials > 0
+    # the upgraded database works: the old participant continues
+    r = app2.test_client().get(f"/api/v1/participants/{pid}/next", headers=auth)
+    assert r.status_code == 200 and r.get_json()["done"] is False
+    app2.extensions["gesturelab"].db.dispose()
+    eng.dispose()
