@@ -165,7 +165,7 @@ INSERT_PARTICIPANT = insert(_P).values(
     **{c: bindparam(f"v_{c}", type_=_P.c[c].type) for c in _PARTICIPANT_COLUMNS})
 TRIAL_COLUMNS = ("id", "participant_id", "index", "kind", "pair_id", "base", "swapped", "left_role", "clip_a",
                  "clip_b", "true_dimension", "true_direction", "magnitude", "expected_dimension",
-                 "expected_direction", "video_failed", "replaces")
+                 "expected_direction", "video_failed", "replaces", "duration_a_s", "duration_b_s")
 INSERT_TRIAL = insert(_T).values(**{c: bindparam(f"v_{c}", type_=_T.c[c].type) for c in TRIAL_COLUMNS})
 
 

@@ -49,11 +49,17 @@ class Pair:
     clip_b: str
 
 
+PAIR_KINDS = ("test", "catch", "practice", "example")
+
+
 @dataclass(frozen=True)
 class Manifest:
     root: Path
     clips: dict[str, Clip]
     pairs: dict[str, Pair]
+    # (kept pair id, dropped pair id): pairs that showed the same two clips for the same dimension
+    # (e.g. oac "up" = "down" reversed); the assignment shows the kept one in both orders.
+    reconciled: tuple[tuple[str, str], ...] = ()
 
     def by_key(self, key: str) -> Clip | None:
         return self._keys.get(key)  # type: ignore[attr-defined]
@@ -113,8 +119,8 @@ def load_manifest(stimuli_dir: str | Path) -> Manifest:
                         None if mag is None else float(mag), str(p["clip_a"]), str(p["clip_b"]))
         except (KeyError, TypeError, ValueError, AttributeError) as e:
             raise ManifestError(f"{where}: missing or malformed field ({e})") from None
-        if kind not in ("test", "catch", "practice"):
-            raise ManifestError(f"{where}: kind {kind!r} is not test, catch or practice")
+        if kind not in PAIR_KINDS:
+            raise ManifestError(f"{where}: kind {kind!r} is not one of {', '.join(PAIR_KINDS)}")
         if kind != "catch" and (pair.dimension not in DIMENSIONS or pair.direction not in (1, -1)):
             raise ManifestError(f"{where}: a {kind} pair needs a dimension code and direction +1/-1")
         for role in (pair.clip_a, pair.clip_b):
@@ -123,9 +129,34 @@ def load_manifest(stimuli_dir: str | Path) -> Manifest:
         if pair.id in pairs:
             raise ManifestError(f"{where}: duplicate pair id {pair.id!r}")
         pairs[pair.id] = pair
-    m = Manifest(root, clips, pairs)
+    pairs, reconciled = reconcile(pairs)
+    m = Manifest(root, clips, pairs, reconciled)
     object.__setattr__(m, "_keys", {c.key: c for c in clips.values()})
     return m
+
+
+def reconcile(pairs: dict[str, Pair]) -> tuple[dict[str, Pair], tuple[tuple[str, str], ...]]:
+    """One pair per (kind, dimension, unordered clips): the rest would repeat a trial exactly.
+
+    Designs built before gesturelab 0.2 list, for oac and rep of a lone gesture, an "up" pair that
+    is the "down" pair reversed; the assignment chooses the order shown itself
+    (docs/study-app.md, "Assignment"), so the second copy would be a duplicate trial. The pair kept
+    is the one with direction +1, else the first by id.
+    """
+    kept: dict[tuple[str, str | None, frozenset[str]], Pair] = {}
+    dropped: list[tuple[str, str]] = []
+    for pid in sorted(pairs, key=lambda i: (pairs[i].direction != 1, i)):
+        p = pairs[pid]
+        if p.kind == "catch":
+            kept[(p.kind, None, frozenset((p.id,)))] = p
+            continue
+        key = (p.kind, p.dimension, frozenset((p.clip_a, p.clip_b)))
+        if key in kept:
+            dropped.append((kept[key].id, p.id))
+        else:
+            kept[key] = p
+    ids = {p.id for p in kept.values()}
+    return {k: v for k, v in pairs.items() if k in ids}, tuple(sorted(dropped))
 
 
 def as_json_dict(m: Manifest) -> dict[str, Any]:
@@ -133,4 +164,5 @@ def as_json_dict(m: Manifest) -> dict[str, Any]:
     kinds: dict[str, int] = {}
     for p in m.pairs.values():
         kinds[p.kind] = kinds.get(p.kind, 0) + 1
-    return {"root": str(m.root), "clips": len(m.clips), "pairs": kinds}
+    return {"root": str(m.root), "clips": len(m.clips), "pairs": kinds,
+            "reconciled": [list(r) for r in m.reconciled]}

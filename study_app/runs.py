@@ -132,7 +132,8 @@ def create_participant(state: State, body: Any, bearer: str | None, user_agent: 
              "v_clip_a": t.clip_a, "v_clip_b": t.clip_b, "v_true_dimension": t.true_dimension,
              "v_true_direction": t.true_direction, "v_magnitude": t.magnitude,
              "v_expected_dimension": t.expected_dimension, "v_expected_direction": t.expected_direction,
-             "v_video_failed": False, "v_replaces": None}
+             "v_video_failed": False, "v_replaces": None,
+             "v_duration_a_s": t.duration_a_s, "v_duration_b_s": t.duration_b_s}
             for i, t in enumerate(plan_trials(state.cfg, state.manifest, slot, seed))])
         return 201, {"participant_id": pid, "token": token}
 
@@ -465,7 +466,8 @@ def report_video_failure(state: State, bearer: str | None, trial_id: str, body: 
                         clip_a=t.clip_a, clip_b=t.clip_b, true_dimension=t.true_dimension,
                         true_direction=t.true_direction, magnitude=t.magnitude,
                         expected_dimension=t.expected_dimension,
-                        expected_direction=t.expected_direction, replaces=t.id))
+                        expected_direction=t.expected_direction, replaces=t.id,
+                        duration_a_s=t.duration_a_s, duration_b_s=t.duration_b_s))
         return {"trial_id": t.id, "replaced": replaced, "stored": True}
 
 
