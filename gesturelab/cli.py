@@ -21,6 +21,7 @@ SUBCOMMANDS: dict[str, tuple[str, str, str]] = {
     "serve": ("study_app.cli", "serve", "Serve a study to participants (production WSGI server)."),
     "export": ("study_app.cli", "export", "Export the responses of a study database as CSV/JSON."),
     "admin": ("study_app.cli", "admin", "Researcher accounts (set-password)."),
+    "audit": ("study_app.cli", "audit", "Strategy participants on a study's real assignment (confound check)."),
     "analyze": ("gesturelab.compose", "analyze", "Recognition rates, statistics and a report."),
     "demo": ("gesturelab.demo", "demo", "Build the smoke stimuli, serve the demo study, simulate."),
 }
@@ -39,6 +40,12 @@ class LazyGroup(click.Group):
         cmd = getattr(importlib.import_module(module), attr)
         if not isinstance(cmd, click.Command):
             raise TypeError(f"{module}.{attr} is not a click command")
+        if cmd_name == "stimuli" and isinstance(cmd, click.Group) and "audit" not in cmd.commands:
+            # `gesturelab stimuli audit` is the study app's audit: stimuli cannot import study_app,
+            # so the two are joined here, where packages are composed
+            from study_app.cli import audit
+
+            cmd.add_command(audit, "audit")
         return cmd
 
     def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:

@@ -90,6 +90,10 @@ def demo(design: Path | None, study_config: Path | None, workdir: Path, host: st
     # off; the demo turns it on only when it simulates.
     cfg = dataclasses.replace(config_from(study_config), allow_bots=simulate > 0)
     app = create_app(cfg, stimuli_dir=stimuli_dir, db_url=db_url)
+    from study_app.cli import _audit_passes
+
+    if not _audit_passes(app):
+        raise SystemExit(2)
     password = secrets.token_urlsafe(9)
     set_password(app.extensions["gesturelab"].db, "admin", password)
     port = pick_port(host, port, fallback=exit_after)

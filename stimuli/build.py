@@ -51,6 +51,8 @@ class BuildReport:
     executor: str
     check: CheckReport | None = None
     failed_pairs: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)          # Design.warnings()
+    reconciled: list[tuple[str, str]] = field(default_factory=list)  # (kept, dropped) pair ids
 
     @property
     def passed(self) -> bool:
@@ -245,7 +247,8 @@ def build_stimuli(design_path: str | Path, out_dir: str | Path, workers: int | N
     mpath = write_manifest(out, manifest)
     log.unlink(missing_ok=True)  # everything is in the manifest now
     return BuildReport(out, mpath, len(specs), len(pairs), rendered, len(specs) - len(jobs),
-                       time.perf_counter() - t0, desc, report, report.failed_pairs)
+                       time.perf_counter() - t0, desc, report, report.failed_pairs,
+                       design.warnings(), design.reconciled())
 
 
 def _speech_words(anim: Animation, offset: float) -> list[list[Any]] | None:
@@ -336,6 +339,8 @@ def _manifest(design: Design, clips: dict[ClipSpec, dict[str, Any]], pairs: list
                           "tolerances": dict(c.tolerances), "exempt_others": list(c.exempt_others),
                           "allow": {d: list(f) for d, f in c.allow}},
         "clips": records, "pairs": pair_records,
+        # pairs not listed because they would repeat another pair's clips (Design.reconciled)
+        "reconciled": [{"kept": k, "dropped": d} for k, d in design.reconciled()],
     }
 
 

@@ -45,6 +45,12 @@ def build(design: Path, out_dir: Path, workers: int | None, scheduler: str | Non
                    err=True)
         sys.exit(130)
     click.echo(str(report))
+    if report.reconciled:
+        click.echo(f"  {len(report.reconciled)} pairs not listed: they repeat another pair's clips "
+                   f"reversed (one pair is kept and shown in both orders), e.g. "
+                   f"{report.reconciled[0][1]} = {report.reconciled[0][0]}")
+    for w in report.warnings:
+        click.echo(f"warning: {w}", err=True)
     if not report.passed and report.check is not None:
         for line in report.check.lines():
             click.echo(f"  FAIL {line}", err=True)

@@ -19,8 +19,8 @@ from .render import RenderSettings
 
 SCHEMES = ("neutral_vs_modified", "low_vs_high")
 _TOP_KEYS = {"name", "description", "seed", "profile", "scheme", "dimensions", "magnitudes",
-             "counterbalance", "catch_per_base", "practice", "practice_bases", "levels", "render",
-             "checks", "bases"}
+             "counterbalance", "catch_per_base", "practice", "practice_bases", "example_bases",
+             "levels", "render", "checks", "bases"}
 _RENDER_KEYS = {"width", "height", "fps", "background", "supersample", "crf", "yfov_deg",
                 "margin", "lead_in_s", "tail_s", "speech"}
 _CHECK_KEYS = {"margin", "tolerance", "tolerances", "exempt_others", "allow"}
@@ -96,7 +96,7 @@ class ClipSpec:
 class PairSpec:
     id: str
     base: str
-    kind: str  # test | catch | practice
+    kind: str  # test | catch | practice | example
     dimension: str | None
     direction: int | None  # sign(B - A) in ``dimension``; None for catch pairs
     magnitude: float
@@ -139,6 +139,7 @@ class Design:
     speech: bool = False
     checks: CheckSettings = field(default_factory=CheckSettings)
     level_overrides: tuple[tuple[str, Levels], ...] = ()
+    example_bases: tuple[str, ...] = ()  # held-out bases the instructions' worked examples come from
 
     def base(self, base_id: str) -> Base:
         return next(b for b in self.bases if b.id == base_id)
@@ -187,10 +188,54 @@ class Design:
         for k, p in enumerate(picks):
             out.append(PairSpec(f"practice-{k + 1}-{p.id}", p.base, "practice", p.dimension,
                                 p.direction, p.magnitude, p.a, p.b))
+        for b in self.bases:
+            if b.id in self.example_bases:
+                out.extend(PairSpec(f"example-{p.id}", p.base, "example", p.dimension, p.direction,
+                                    p.magnitude, p.a, p.b) for p in self._test_pairs(b))
         return out
 
-    def _test_pairs(self, base: Base) -> list[PairSpec]:
+    def reconciled(self) -> list[tuple[str, str]]:
+        """(kept id, dropped id) of the pairs that would show the same clips as another pair.
+
+        In `neutral_vs_modified`, a dimension with room on one side of neutral only (oac and rep
+        of a lone gesture) gives an "up" pair that is the "down" pair reversed, and
+        `counterbalance` lists every pair reversed; the study app chooses the order a pair is
+        shown in, per participant, so one pair is kept (docs/design-format.md, "Pairs").
+        """
+        return [x for b in self.bases for x in self._test_pairs(b, dropped=True)]  # type: ignore[misc]
+
+    def warnings(self) -> list[str]:
+        """Problems that do not stop a build but that a reviewer would object to."""
         out = []
+        held_out = {b.id for b in self.bases if b.practice_only}
+        if not self.example_bases:
+            out.append("no example_bases: the study's instructions will show no worked examples "
+                       "(declare a practice_only base as example_bases; docs/design-format.md)")
+        for name, ids in (("practice_bases", self.practice_bases), ("example_bases", self.example_bases)):
+            shared = [i for i in ids if i not in held_out]
+            if shared and (name == "example_bases" or self.practice):
+                out.append(f"{name} {', '.join(shared)} also give test pairs: participants would "
+                           f"see test stimuli before the test (use practice_only bases)")
+        if self.counterbalance:
+            out.append("counterbalance = true lists each pair reversed, which the study app already "
+                       "does per participant: the reversed copies are dropped")
+        return out
+
+    def _test_pairs(self, base: Base, dropped: bool = False) -> list[Any]:
+        """The base's test pairs, one per dimension, magnitude and pair of clips (see `reconciled`);
+        with `dropped`, the (kept id, dropped id) list instead."""
+        out: list[PairSpec] = []
+        seen: dict[tuple[str, frozenset[ClipSpec]], str] = {}
+        skipped: list[tuple[str, str]] = []
+
+        def add(p: PairSpec) -> None:
+            key = (p.dimension or "", frozenset((p.a, p.b)))
+            if key in seen:
+                skipped.append((seen[key], p.id))
+            else:
+                seen[key] = p.id
+                out.append(p)
+
         for dim in base.dimensions or self.dimensions:
             for m in self.magnitudes:
                 if dim == "oac" and base.kind == "gesture" and m < 1.0:
@@ -202,11 +247,10 @@ class Design:
                     a, b = self._clip(base, dim, va), self._clip(base, dim, vb)
                     word = "up" if direction > 0 else "down"
                     pid = f"{base.id}-{dim}-{word}-{m:g}"
-                    out.append(PairSpec(pid, base.id, "test", dim, 1 if vb > va else -1, m, a, b))
+                    add(PairSpec(pid, base.id, "test", dim, 1 if vb > va else -1, m, a, b))
                     if self.counterbalance:
-                        out.append(PairSpec(f"{pid}-r", base.id, "test", dim,
-                                            1 if va > vb else -1, m, b, a))
-        return out
+                        add(PairSpec(f"{pid}-r", base.id, "test", dim, 1 if va > vb else -1, m, b, a))
+        return skipped if dropped else out
 
     def clips(self) -> list[ClipSpec]:
         """Unique clips needed by all pairs, in first-use order."""
@@ -358,6 +402,16 @@ def _parse(data: dict[str, Any], lines: TomlLines, path: Path) -> Design:
         if pb not in ids:
             raise fail(f"practice_bases: unknown base {pb!r}; bases: {', '.join(ids)}",
                        "practice_bases")
+    held_out = [b.id for b in bases if b.practice_only]
+    ebases = get(data, "example_bases", list, [b for b in pbases if b in held_out])
+    for eb in ebases:
+        if eb not in ids:
+            raise fail(f"example_bases: unknown base {eb!r}; bases: {', '.join(ids)}",
+                       "example_bases")
+        if eb not in held_out:
+            raise fail(f"example_bases: base {eb!r} also gives test pairs, so the instructions "
+                       "would show test stimuli with their answers; set practice_only = true on it "
+                       "or name a practice_only base", "example_bases")
 
     design = Design(
         path=str(path), name=name, description=get(data, "description", str, ""), seed=seed,
@@ -366,7 +420,7 @@ def _parse(data: dict[str, Any], lines: TomlLines, path: Path) -> Design:
                                                                      False),
         catch_per_base=catch, practice=practice, practice_bases=tuple(pbases),
         bases=tuple(bases), render=settings, lead_in_s=float(lead_in), tail_s=float(tail),
-        speech=speech, checks=checks, level_overrides=tuple(overrides))
+        speech=speech, checks=checks, level_overrides=tuple(overrides), example_bases=tuple(ebases))
     for b in bases:  # every pair must be realisable with the levels in force
         for dim in b.dimensions or design.dimensions:
             lv = design.levels(dim, b)

@@ -15,6 +15,7 @@ from typing import Any
 
 from flask import Flask
 
+from .assign import check_design
 from .config import ConfigError, StudyConfig, config_from
 from .db import DEFAULT_DB_URL, Database
 from .manifest import ManifestError, load_manifest
@@ -54,6 +55,10 @@ def create_app(config: Mapping[str, Any] | str | Path | StudyConfig | None = Non
         raise ConfigError(f"{cfg.source or 'config'}: no stimulus directory: set study.stimuli, "
                           "pass --stimuli or set GESTURELAB_STIMULI")
     manifest = load_manifest(stim)
+    try:
+        check_design(cfg, manifest)
+    except ValueError as e:
+        raise ConfigError(f"{cfg.source or 'config'}: {e}") from None
     url = db_url or os.environ.get("GESTURELAB_DB") or DEFAULT_DB_URL
     db = Database(url)
     study_id = runs.ensure_study(db, cfg.name)

@@ -86,16 +86,7 @@ def study():  # type: ignore[no-untyped-def]
     """Public study description the pages render (texts, options, one example pair per dimension)."""
     st = state()
     cfg = st.cfg
-    examples = {}
-    pool = st.manifest.pairs_of("practice") + st.manifest.pairs_of("test")
-    for dim in cfg.dimensions:
-        pair = next((p for p in pool if p.dimension == dim and p.direction == 1), None)
-        if pair is None:
-            pair = next((p for p in pool if p.dimension == dim), None)
-        if pair is not None:
-            a, b = (pair.clip_a, pair.clip_b) if pair.direction == 1 else (pair.clip_b, pair.clip_a)
-            examples[dim] = {"clips": [runs.clip_json(st, "A", a), runs.clip_json(st, "B", b)],
-                             "label": cfg.label_of(dim, 1)}
+    examples = worked_examples(st)
     return jsonify({
         "title": cfg.title, "texts": dict(cfg.texts), "explanations": {d: cfg.explanations[d] for d in cfg.dimensions},
         "options": [o.as_json() for o in cfg.options], "examples": examples,
@@ -103,6 +94,28 @@ def study():  # type: ignore[no-untyped-def]
         "replay_limit": cfg.replay_limit, "must_watch": cfg.must_watch,
         "paused": runs.is_paused(st),
     })
+
+
+def worked_examples(st: runs.State) -> dict[str, dict[str, Any]]:
+    """Per dimension, one held-out example in each direction ("B is more", "B is less").
+
+    A dimension with one pair only (oac or rep of a lone gesture) shows it both ways round. The
+    first entry's `clips` and `label` stay at the top level for older pages."""
+    cfg = st.cfg
+    pool = st.manifest.held_out_examples()
+    out: dict[str, dict[str, Any]] = {}
+    for dim in cfg.dimensions:
+        mine = [p for p in pool if p.dimension == dim]
+        if not mine:
+            continue
+        both = []
+        for want in (1, -1):
+            pair = next((p for p in mine if p.direction == want), mine[0])
+            a, b = (pair.clip_a, pair.clip_b) if pair.direction == want else (pair.clip_b, pair.clip_a)
+            both.append({"clips": [runs.clip_json(st, "A", a), runs.clip_json(st, "B", b)],
+                         "label": cfg.label_of(dim, want), "direction": want})
+        out[dim] = {**both[0], "both": both}
+    return out
 
 
 @bp.get("/openapi.json")

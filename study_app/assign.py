@@ -5,10 +5,14 @@ needs no perception: "B is more", the left clip, a favourite key. So every list 
 own, not only on average over participants (docs/study-app.md, "Assignment"):
 
 - **Which pairs.** The test pairs are laid out once in a canonical cycle that interleaves the
-  dimensions (and, within a dimension, the bases) in proportion to their counts. Participants come
-  in groups of four (slots 4g .. 4g+3); group g takes the T consecutive pairs of the cycle that
-  start at g*T, so over consecutive groups every pair is shown equally often (+-1 group) and any
-  list holds each dimension in proportion (+-1 trial). T <= number of pairs: no pair twice.
+  dimensions (and, within a dimension, the bases and the native directions) in proportion to their
+  counts. Participants come in groups of four (slots 4g .. 4g+3); group g takes the T consecutive
+  pairs of the cycle that start at g*T, so over consecutive groups every pair is shown equally
+  often (+-1 group) and any list holds each dimension in proportion (+-1 trial). T <= number of
+  pairs: no pair twice. With `trials_per_dimension = q` each dimension's own lane is cut instead
+  (q pairs from g*q on), so every list holds every dimension equally often, which a design with
+  unequal counts per dimension (oac of lone gestures has one contrast per base) needs: otherwise
+  always naming the commonest dimension beats 1/D.
 - **Direction as shown, A/B order, sides.** In the group's list each pair gets a base direction
   d (the sign of B - A as shown) and a base side (B on the left or not). Within each dimension,
   pairs are taken by their native direction (the manifest's, d0) and d alternates along them, so
@@ -93,22 +97,51 @@ def _spread(items: Sequence[Pair], key: str) -> list[Pair]:
     for p in items:
         groups.setdefault(getattr(p, key), []).append(p)
     order = list(groups)
-    return [p for _, _, p in sorted(((j + 0.5) / len(g), order.index(v), p)
-                                    for v, g in groups.items() for j, p in enumerate(g))]
+    keyed = [((j + 0.5) / len(g), order.index(v), p) for v, g in groups.items() for j, p in enumerate(g)]
+    return [p for *_, p in sorted(keyed, key=lambda x: x[:2])]
+
+
+def dimension_lanes(pairs: Sequence[Pair], dimensions: Sequence[str]) -> list[list[Pair]]:
+    """Per dimension (in `dimensions` order), its test pairs in the order groups take them.
+
+    Within a dimension, pairs of native direction up and down alternate (each spread over the
+    bases), starting with up for every other dimension, so that any window also holds about as
+    many "modified clip is more" as "modified clip is less" pairs (the `unfamiliar_more` rule of
+    analysis.strategies)."""
+    lanes = []
+    for k, dim in enumerate(d for d in dimensions if any(p.dimension == d for p in pairs)):
+        mine = sorted((p for p in pairs if p.dimension == dim),
+                      key=lambda p: (p.base, p.magnitude or 0.0, p.id))
+        up = _spread([p for p in mine if p.direction == 1], "base")
+        down = _spread([p for p in mine if p.direction != 1], "base")
+        first, second = (up, down) if k % 2 == 0 else (down, up)
+        lanes.append(_interleave([first, second]))
+    return lanes
+
+
+def _interleave(lists: Sequence[Sequence[Pair]]) -> list[Pair]:
+    """Merge lists in proportion to their lengths (item j of a list of n at (j + 1/2) / n)."""
+    flat = [((j + 0.5) / len(xs), k, p) for k, xs in enumerate(lists) for j, p in enumerate(xs)]
+    return [p for *_, p in sorted(flat, key=lambda x: x[:2])]
 
 
 def canonical_cycle(pairs: Sequence[Pair], dimensions: Sequence[str]) -> list[Pair]:
     """The test pairs in the order the groups' windows are cut from (see module doc)."""
-    out: list[Pair] = []
-    per_dim = []
-    for dim in dimensions:
-        mine = sorted((p for p in pairs if p.dimension == dim),
-                      key=lambda p: (p.base, p.magnitude or 0.0, -(p.direction or 0), p.id))
-        if mine:
-            per_dim.append(_spread(mine, "base"))
-    flat = [(j, k, p) for k, ps in enumerate(per_dim) for j, p in enumerate(ps)]
-    out = [p for _, _, p in sorted(((j + 0.5) / len(per_dim[k]), k, p) for j, k, p in flat)]
-    return out
+    return _interleave(dimension_lanes(pairs, dimensions))
+
+
+def check_design(cfg: StudyConfig, manifest: Manifest) -> None:
+    """Raise ValueError when the config asks for more trials of a dimension than the set has."""
+    q = cfg.trials_per_dimension
+    if not q:
+        return
+    dims = [d for d in cfg.dimensions if d in DIMENSIONS]
+    for dim in dims:
+        n = sum(1 for p in manifest.pairs_of("test") if p.dimension == dim)
+        if n < q:
+            raise ValueError(f"trials_per_dimension = {q}, but the stimulus set has {n} test pairs of "
+                             f"{dim} (after reconciling repeated pairs); at most {n} can be shown without "
+                             "repeating a trial")
 
 
 @dataclass(frozen=True)
@@ -197,12 +230,18 @@ def order_trials(placements: Sequence[Placement], slot: int, dimensions: Sequenc
 def place_test_trials(cfg: StudyConfig, manifest: Manifest, slot: int) -> list[Placement]:
     """The participant's test trials in presentation order (deterministic in the slot)."""
     dims = [d for d in cfg.dimensions if d in DIMENSIONS]
-    cycle = canonical_cycle([p for p in manifest.pairs_of("test") if p.dimension in dims], dims)
-    if not cycle:
+    lanes = dimension_lanes([p for p in manifest.pairs_of("test") if p.dimension in dims], dims)
+    if not lanes:
         return []
-    per = min(cfg.trials_per_participant or len(cycle), len(cycle))
     group, member = divmod(slot, GROUP)
-    window = [cycle[(group * per + j) % len(cycle)] for j in range(per)]
+    if cfg.trials_per_dimension:  # the same number of each dimension, each lane rotated by group
+        q = cfg.trials_per_dimension
+        window = _interleave([[lane[(group * q + j) % len(lane)] for j in range(min(q, len(lane)))]
+                              for lane in lanes])
+    else:
+        cycle = _interleave(lanes)
+        per = min(cfg.trials_per_participant or len(cycle), len(cycle))
+        window = [cycle[(group * per + j) % len(cycle)] for j in range(per)]
     placed = base_placements(window, group, dims)
     flip_direction, flip_side = member & 1, member >> 1
     placed = [Placement(x.pair, -x.direction if flip_direction else x.direction,

@@ -44,6 +44,8 @@ def serve(stimuli: str | None, config: str | None, db: str | None, host: str, po
     except Exception as e:  # database URL problems and the like: one line, no traceback
         _fail(f"cannot start: {type(e).__name__}: {str(e).splitlines()[0]}")
         return
+    if not _audit_passes(app):
+        sys.exit(2)
     click.echo(f"participants: http://{host}:{port}/")
     click.echo("  (Prolific study URL: ...?PROLIFIC_PID={{%PROLIFIC_PID%}}&STUDY_ID={{%STUDY_ID%}}"
                "&SESSION_ID={{%SESSION_ID%}})")
@@ -58,6 +60,68 @@ def serve(stimuli: str | None, config: str | None, db: str | None, host: str, po
         return
     click.echo(f"serving with {server}: {workers} process(es) x {threads} thread(s)")
     run(app, host=host, port=port, threads=threads, workers=workers, server=server)
+
+
+def _audit_passes(app: object, n_participants: int | None = None, margin: float | None = None,
+                  verbose: bool = False) -> bool:
+    """Run the design audit on the app's config and manifest; print the verdict (the table when
+    it fails or when asked). False = a strategy beats chance: do not launch."""
+    st = app.extensions["gesturelab"]  # type: ignore[attr-defined]
+    return audit_passes(st.cfg, st.manifest, n_participants, margin, verbose)
+
+
+def audit_passes(cfg: object, manifest: object, n_participants: int | None = None,
+                 margin: float | None = None, verbose: bool = False) -> bool:
+    """`_audit_passes` on a config and manifest (no database needed)."""
+    from analysis.strategies import DEFAULT_MARGIN
+
+    from .audit import audit_design
+
+    result = audit_design(cfg, manifest, n_participants,  # type: ignore[arg-type]
+                          DEFAULT_MARGIN if margin is None else margin)
+    text = result.summary()
+    if result.passed and not verbose:
+        click.echo(text.splitlines()[0])
+        for line in text.splitlines():
+            if line.startswith("note: "):
+                click.echo(line)
+    else:
+        click.echo(text, err=not result.passed)
+    if not result.passed:
+        click.echo("error: the design lets a response strategy beat chance (docs/study-app.md, "
+                   "\"Design audit\"); fix the design or the study config before launching", err=True)
+    return result.passed
+
+
+@click.command()
+@click.option("--stimuli", "stimuli", type=click.Path(file_okay=False), help="Stimulus directory (with manifest.json).")
+@click.option("--config", "config", type=click.Path(dir_okay=False), help="Study config TOML.")
+@click.option("--participants", "n", type=click.IntRange(4, 100_000), default=None,
+              help="Trial lists to simulate [default: every pair through every counterbalancing group "
+                   "twice, at least 48].")
+@click.option("--margin", type=click.FloatRange(0, 0.5, max_open=True), default=None,
+              help="Allowed excess over chance, pooled and per list (plus one trial per list) [default: 0.05].")
+def audit(stimuli: str | None, config: str | None, n: int | None, margin: float | None) -> None:
+    """Simulate strategy participants on the real assignment; exit 1 if one beats chance.
+
+    The strategies: always "B is more"/"less", the left/right clip, the longer clip, the clip
+    seen more/less often, always the same key, always "no difference". Prints their scores and
+    each list's balance (directions as shown, A/B swaps, sides, dimensions, repeated clips)."""
+    from .assign import check_design
+    from .config import config_from
+    from .manifest import load_manifest
+
+    try:
+        cfg = config_from(config)
+        stim = stimuli or cfg.stimuli
+        if stim is None:
+            raise ConfigError("no stimulus directory: pass --stimuli or set study.stimuli in --config")
+        manifest = load_manifest(stim)
+        check_design(cfg, manifest)
+    except (ConfigError, ManifestError, ValueError) as e:
+        _fail(str(e))
+        return
+    sys.exit(0 if audit_passes(cfg, manifest, n, margin, verbose=True) else 1)
 
 
 @click.command()

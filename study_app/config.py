@@ -91,6 +91,7 @@ class StudyConfig:
     dimensions: tuple[str, ...] = DIMENSIONS
     no_difference: bool = True
     trials_per_participant: int = 0          # test trials; 0 = every test pair once
+    trials_per_dimension: int = 0            # instead: this many test trials of each dimension
     practice_trials: int = 2
     practice_feedback: bool = True
     catch_trials: int = 2
@@ -138,6 +139,7 @@ _SCALARS: dict[str, tuple[type | tuple[type, ...], Any]] = {
     "stimuli": (str, lambda v: len(v) > 0),
     "no_difference": (bool, None),
     "trials_per_participant": (int, lambda v: 0 <= v <= 10000),
+    "trials_per_dimension": (int, lambda v: 0 <= v <= 10000),
     "practice_trials": (int, lambda v: 0 <= v <= 100),
     "practice_feedback": (bool, None),
     "catch_trials": (int, lambda v: 0 <= v <= 100),
@@ -259,6 +261,9 @@ def parse_config(data: Mapping[str, Any], *, source: str = "<config>", text: str
             ex[k] = float(ex[k])
     kw["exclusions"] = Exclusions(**ex)
     cfg = StudyConfig(source=source, **kw)
+    if cfg.trials_per_participant and cfg.trials_per_dimension:
+        raise ctx.fail("study", "trials_per_dimension",
+                       "set either trials_per_participant or trials_per_dimension, not both")
     if cfg.catch_trials and not cfg.no_difference:
         raise ctx.fail("study", "catch_trials",
                        "catch trials need the 'no difference' option (set no_difference = true)")

@@ -67,6 +67,15 @@ class Manifest:
     def pairs_of(self, kind: str) -> list[Pair]:
         return sorted((p for p in self.pairs.values() if p.kind == kind), key=lambda p: p.id)
 
+    def held_out_examples(self) -> list[Pair]:
+        """Pairs the instructions may show with their answers: the design's example pairs, else
+        practice pairs none of whose clips is shown in a test pair; never test material."""
+        examples = self.pairs_of("example")
+        if examples:
+            return examples
+        test_clips = {c for p in self.pairs_of("test") for c in (p.clip_a, p.clip_b)}
+        return [p for p in self.pairs_of("practice") if not {p.clip_a, p.clip_b} & test_clips]
+
 
 def load_manifest(stimuli_dir: str | Path) -> Manifest:
     """Read DIR/manifest.json; pairs whose check failed are dropped (never served)."""

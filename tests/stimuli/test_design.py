@@ -36,10 +36,13 @@ def test_neutral_vs_modified_pairs_and_directions(tmp_path: Path, gesture_name: 
     for p in pairs.values():
         for code in ("tmp", "flt", "pwr", "rep"):
             assert p.a.values()[code] == p.b.values()[code] == 0.0
-    # oac of a lone gesture: 1 (gesture) vs 0 (none); "up" shows none first, then the gesture
-    oup, odown = pairs["g-oac-up-1"], pairs["g-oac-down-1"]
+    # oac of a lone gesture: 1 (gesture) vs 0 (none); "up" shows none first, then the gesture;
+    # "down" would be the same two clips reversed, so it is reconciled away (the study app shows
+    # the one pair in both orders)
+    oup = pairs["g-oac-up-1"]
     assert (oup.a.values()["oac"], oup.b.values()["oac"], oup.direction) == (0.0, 1.0, 1)
-    assert (odown.a.values()["oac"], odown.b.values()["oac"], odown.direction) == (1.0, 0.0, -1)
+    assert "g-oac-down-1" not in pairs and ("g-oac-up-1", "g-oac-down-1") in d.reconciled()
+    assert len({(p.dimension, frozenset((p.a, p.b))) for p in pairs.values()}) == len(pairs)
     # a lone gesture is on or off: no oac pairs at magnitude 0.5 (they would be identical)
     assert "g-oac-down-0.5" not in pairs and "g-oac-up-0.5" not in pairs
     # rep of a speech-free gesture: rep <= 0 is "no repetition", so both directions use 0 vs +m
@@ -67,8 +70,43 @@ def test_low_vs_high_and_counterbalance(tmp_path: Path, gesture_name: str) -> No
     pairs = {p.id: p for p in d.pairs() if p.kind == "test"}
     p = pairs["g-pwr-up-0.5"]
     assert (p.a.values()["pwr"], p.b.values()["pwr"], p.direction) == (-0.5, 0.5, 1)
-    r = pairs["g-pwr-up-0.5-r"]
-    assert (r.a, r.b, r.direction) == (p.b, p.a, -1)
+    # the reversed copies would repeat a trial: the app counterbalances the order itself
+    assert "g-pwr-up-0.5-r" not in pairs and ("g-pwr-up-0.5", "g-pwr-up-0.5-r") in d.reconciled()
+    assert any("counterbalance" in w for w in d.warnings())
+
+
+HELD_OUT = GOOD.replace("practice = 2\n", 'practice = 2\npractice_bases = ["held"]\nexample_bases = ["held"]\n') + """
+[[bases]]
+id = "held"
+gesture = "{g}"
+practice_only = true
+dimensions = ["spc", "oac"]
+"""
+
+
+def test_examples_come_from_held_out_bases_in_both_directions(tmp_path: Path, gesture_name: str) -> None:
+    d = load_design(write_design(tmp_path / "d.toml", HELD_OUT.format(g=gesture_name)))
+    examples = [p for p in d.pairs() if p.kind == "example"]
+    assert {p.base for p in examples} == {"held"}
+    assert {(p.dimension, p.direction) for p in examples if p.dimension == "spc"} == {("spc", 1), ("spc", -1)}
+    # oac of a lone gesture has one pair; the page shows it both ways round
+    assert [p.dimension for p in examples].count("oac") == 1
+    test_clips = {c for p in d.pairs() if p.kind == "test" for c in (p.a, p.b)}
+    practice = [p for p in d.pairs() if p.kind == "practice"]
+    assert practice and all(p.base == "held" for p in practice)
+    assert not d.warnings()
+    # a held-out base's clips can be identical to test clips only through the neutral agent's
+    # expressivity; they are a different base, so a different clip
+    assert not {c for p in examples for c in (p.a, p.b)} & test_clips
+
+
+def test_missing_or_shared_example_material_is_warned_or_refused(tmp_path: Path, gesture_name: str) -> None:
+    d = load_design(write_design(tmp_path / "d.toml", GOOD.format(g=gesture_name)))
+    warnings = " ".join(d.warnings())
+    assert "no example_bases" in warnings and "practice_bases g also give test pairs" in warnings
+    text = HELD_OUT.format(g=gesture_name).replace('example_bases = ["held"]', 'example_bases = ["g"]')
+    with pytest.raises(DesignError, match=r"d\.toml:\d+: example_bases: base 'g' also gives test pairs"):
+        load_design(write_design(tmp_path / "d.toml", text))
 
 
 @pytest.mark.parametrize("edit, line, message", [

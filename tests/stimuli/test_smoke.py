@@ -19,9 +19,15 @@ SMOKE = Path(__file__).resolve().parents[2] / "examples" / "designs" / "smoke.to
 def test_full_smoke_design_covers_all_six_dimensions_in_both_directions() -> None:
     d = load_design(SMOKE)
     tests = [p for p in d.pairs() if p.kind == "test"]
+    # oac and rep of a lone gesture have one contrast each: one pair, which the study app shows
+    # in both orders; every other dimension has an "up" and a "down" pair
     assert {(p.dimension, p.direction) for p in tests} == {
-        (dim, s) for dim in ("oac", "spc", "tmp", "flt", "pwr", "rep") for s in (1, -1)}
+        (dim, s) for dim in ("spc", "tmp", "flt", "pwr") for s in (1, -1)} | {("oac", 1), ("rep", 1)}
     assert any(p.kind == "catch" for p in d.pairs()) and any(p.kind == "practice" for p in d.pairs())
+    examples = [p for p in d.pairs() if p.kind == "example"]
+    assert {p.dimension for p in examples} == {"oac", "spc", "tmp", "flt", "pwr", "rep"}
+    assert not {p.base for p in examples + [p for p in d.pairs() if p.kind == "practice"]} & {p.base for p in tests}
+    assert d.warnings() == []
     assert 20 <= len(d.clips()) <= 40
 
 
@@ -29,15 +35,20 @@ def test_reduced_smoke_builds_and_passes_its_checks(tmp_path: Path) -> None:
     text = SMOKE.read_text()
     text = re.sub(r"width = \d+", "width = 96", text)
     text = re.sub(r"height = \d+", "height = 72", text)
-    text = text[: text.index("[[bases]]\nid = \"small\"")]  # keep the first base only
+    text = text[: text.index("[[bases]]\nid = \"small\"")]  # keep the first test base only
+    # the held-out practice/example base with one dimension only (3 clips instead of 11)
+    text = text.replace('practice_only = true\ndimensions = ["oac", "spc", "tmp", "flt", "pwr", "rep"]',
+                        'practice_only = true\ndimensions = ["spc"]')
     design = tmp_path / "smoke-small.toml"
     design.write_text(text)
     out = tmp_path / "set"
     report = build_stimuli(design, out, workers=2, progress=False)
     m = read_manifest(out)
-    assert report.n_clips == len(m["clips"]) == 11
+    assert report.n_clips == len(m["clips"]) == 11 + 3
     assert {(p["dimension"], p["direction"]) for p in m["pairs"] if p["kind"] == "test"} == {
-        (dim, s) for dim in ("oac", "spc", "tmp", "flt", "pwr", "rep") for s in (1, -1)}
+        (dim, s) for dim in ("spc", "tmp", "flt", "pwr") for s in (1, -1)} | {("oac", 1), ("rep", 1)}
+    assert {p["kind"] for p in m["pairs"]} == {"test", "catch", "practice", "example"}
+    assert len(m["reconciled"]) == 2
     failures = {p["id"]: p["check"]["reasons"] for p in m["pairs"] if not p["check"]["passed"]}
     assert failures == {}, failures
     assert report.passed and check_stimuli(out).passed

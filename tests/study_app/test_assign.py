@@ -118,23 +118,28 @@ def test_canonical_cycle_interleaves_dimensions(smoke_like) -> None:  # type: ig
             assert abs(seen[d] - length * n[d] / len(cycle)) <= 1, (length, d)
 
 
-CASES = [  # (bases, magnitudes, trials per participant): lists that do and do not divide evenly
+CASES = [  # (bases, magnitudes, trials per participant): lists that do and do not divide evenly;
+    # a negative number -q: trials_per_dimension = q
     (2, (1.0,), 0), (2, (1.0,), 7), (2, (1.0,), 12), (2, (1.0,), 19), (3, (0.5, 1.0), 0), (3, (0.5, 1.0), 25),
-    (1, (1.0,), 5), (6, (0.5, 1.0), 40),
+    (1, (1.0,), 5), (6, (0.5, 1.0), 40), (6, (0.5, 1.0), -6), (3, (0.5, 1.0), -3), (2, (1.0,), -1),
 ]
+
+
+def config_for(per: int) -> Any:
+    return parse_config({"study": {"trials_per_participant": per} if per >= 0 else {"trials_per_dimension": -per}})
 
 
 @pytest.mark.parametrize(("bases", "mags", "per"), CASES)
 def test_every_list_is_balanced_within_the_participant(tmp_path: Path, bases: int, mags: tuple[float, ...],
                                                        per: int) -> None:
     m = load_manifest(write_manifest(tmp_path, bases, mags))
-    cfg = parse_config({"study": {"trials_per_participant": per}})
+    cfg = config_for(per)
     n_pairs = len(m.pairs_of("test"))
     for slot in range(64):
         trials = plan_trials(cfg, m, slot, seed=1000 + slot)
         tests = [t for t in trials if t.kind == "test"]
         n = len(tests)
-        assert n == (per or n_pairs)
+        assert n == (per or n_pairs if per >= 0 else -per * 6)
         # no two trials of the list show the same clips (test, practice, catch, attention alike)
         shown = [frozenset((t.clip_a, t.clip_b)) for t in trials]
         assert len(shown) == len(set(shown)), slot
@@ -146,8 +151,8 @@ def test_every_list_is_balanced_within_the_participant(tmp_path: Path, bases: in
             assert within_one_of_half(k, n), (slot, what, k, n)
         dims = Counter(t.true_dimension for t in tests)
         share = Counter(p.dimension for p in m.pairs_of("test"))
-        for d, k in dims.items():  # each dimension in proportion to the design (+-1) ...
-            assert abs(k - n * share[d] / n_pairs) <= 1, (slot, d, k)
+        for d, k in dims.items():  # each dimension in proportion to the design (+-1), or q each ...
+            assert abs(k - n * share[d] / n_pairs) <= 1 if per >= 0 else k == -per, (slot, d, k)
             dplus = sum(t.true_direction == 1 for t in tests if t.true_dimension == d)
             assert abs(2 * dplus - k) <= 1, (slot, d, dplus, k)  # ... with its directions balanced
         # spread through the list: every prefix holds each dimension in proportion (+-1.5)
@@ -168,7 +173,7 @@ def test_every_list_is_balanced_within_the_participant(tmp_path: Path, bases: in
 def test_across_participants_each_pair_in_every_order_and_side(tmp_path: Path, bases: int,
                                                                 mags: tuple[float, ...], per: int) -> None:
     m = load_manifest(write_manifest(tmp_path, bases, mags))
-    cfg = parse_config({"study": {"trials_per_participant": per}})
+    cfg = config_for(per)
     groups = 12
     exposures: Counter[str] = Counter()
     for g in range(groups):
@@ -180,7 +185,12 @@ def test_across_participants_each_pair_in_every_order_and_side(tmp_path: Path, b
         # within a group of four every pair it shows appears in all four (direction, side) combinations
         assert all(len(c) == 4 for c in combos.values()), combos
         exposures.update(combos.keys())
-    assert max(exposures.values()) - min(exposures.values()) <= 1  # in groups of four
+    if per >= 0:
+        assert max(exposures.values()) - min(exposures.values()) <= 1  # in groups of four
+    else:  # per dimension: equally often within each dimension
+        for d in DIMS:
+            mine = [v for k, v in exposures.items() if m.pairs[k].dimension == d]
+            assert max(mine) - min(mine) <= 1, d
     assert len(exposures) == len(m.pairs_of("test"))
 
 
@@ -201,6 +211,19 @@ def test_serial_positions_and_carry_over_rotate(tmp_path: Path) -> None:
     assert set(at.values()) == {len(m.pairs_of("test")) // 6}  # each dimension at each round position
     assert not m.reconciled
     assert len(firsts) == 6  # which pair opens the list changes with the slot
+
+
+def test_trials_per_dimension_beyond_the_set_is_refused(tmp_path: Path) -> None:
+    from study_app import ConfigError, create_app
+    from study_app.assign import check_design
+
+    m = load_manifest(write_manifest(tmp_path, 2, (1.0,)))
+    with pytest.raises(ValueError, match="trials_per_dimension = 3, but the stimulus set has 2 test pairs of oac"):
+        check_design(parse_config({"study": {"trials_per_dimension": 3}}), m)
+    with pytest.raises(ConfigError, match="either trials_per_participant or trials_per_dimension"):
+        parse_config({"study": {"trials_per_dimension": 2, "trials_per_participant": 5}})
+    with pytest.raises(ConfigError, match="test pairs of oac"):
+        create_app({"study": {"trials_per_dimension": 3}}, stimuli_dir=tmp_path, db_url="sqlite://")
 
 
 def test_no_practice_from_test_pairs(stimuli_dir: Path) -> None:
