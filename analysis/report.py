@@ -41,6 +41,7 @@ from .recognition import (
     recognition_breakdowns,
     recognition_table,
 )
+from .strategies import StrategyAudit, audit_strategies
 
 TEMPLATES = Path(__file__).with_name("templates")
 MIXED_AUTO_MAX_TRIALS = 10000
@@ -98,6 +99,7 @@ class AnalysisResult:
     versions: dict[str, str]
     timings: dict[str, float] = field(default_factory=dict)
     seed: int = 0
+    strategies: StrategyAudit | None = None  # rule-based answerers on the export's own lists
 
     @property
     def data(self) -> pd.DataFrame:
@@ -155,6 +157,12 @@ class AnalysisResult:
                        for m in self.models.table["model"].unique()},
             "model_notes": list(self.models.notes),
             "diagnostics": _jsonable(self.diagnostics.as_dict()),
+            "strategies": None if self.strategies is None else {
+                "passed": self.strategies.passed, "lists_balanced": self.strategies.lists_balanced,
+                "margin": self.strategies.margin, "lists": self.strategies.n_participants,
+                "above_chance": [{k: _num(v) if not isinstance(v, str) else v for k, v in r.items()}
+                                 for r in self.strategies.failures[["strategy", "criterion", "chance", "pooled",
+                                                                    "worst"]].to_dict("records")]},
             "timings_s": {k: round(v, 3) for k, v in self.timings.items()},
         }
 
@@ -196,6 +204,9 @@ class AnalysisResult:
         csv("participants", self.exclusions.participants.reset_index())
         csv("position_bias", self.diagnostics.position)
         csv("reaction_times", self.diagnostics.rt)
+        if self.strategies is not None:
+            csv("strategies", self.strategies.table)
+            csv("list_balance", self.strategies.balance)
         tests = self.data[(self.data["kind"] == "test") & (self.data["true_dimension"] != "")]
         figs = write_figures(
             out / "figures", strict=self.recognition, dimension_only=self.table("dimension", "dimension"),
@@ -274,6 +285,21 @@ class AnalysisResult:
               ("h3", "Reaction times (ms)"), ("table", d.rt)]
         if "rt" in figs:
             b.append(("figure", figs["rt"]))
+        if self.strategies is not None:
+            st = self.strategies
+            verdict = ("No rule-based answerer beats chance on these trial lists." if st.passed else
+                       "WARNING: a rule-based answerer beats chance on these trial lists: the recognition "
+                       "rates above are confounded with it (see the rows marked False).")
+            b += [("h3", "Response strategies on the real trial lists (design confounds)"),
+                  ("p", "Each rule answers every test trial of every participant's list without perceiving "
+                        "the change (direction rules are given the true dimension). A rule that scores above "
+                        f"chance by more than {st.margin:g} pooled, or by more than max({st.margin:g}, one "
+                        "trial) on any one list, reveals a dependence between the correct answers and "
+                        "what it looks at. " + verdict),
+                  ("table", st.table.drop(columns=["description"])),
+                  ("p", "Balance of each list: " + ("every list" if st.lists_balanced else "NOT every list")
+                        + " has shown directions, A/B swaps, sides and 'left is more' within one of half "
+                        "and no repeated clips (list_balance.csv).")]
         b += [("h3", "Agreement between participants (Fleiss' kappa)"),
               ("p", ", ".join(f"{k} = {_fmt(v)}" for k, v in d.agreement.items()) or "no pair answered by several participants")]
         rules = self.exclusions.rules.as_dict()
@@ -430,11 +456,12 @@ def analyze(
         columns=["dimension", "criterion", "rate", "boot_low", "boot_high", "boot_se", "rounds"])
     lap("bootstrap")
     diag = run_diagnostics(data, rules.rt_floor_ms)
+    strategies = audit_strategies(raw)  # all participants: the design, not who was kept
     lap("diagnostics")
     result = AnalysisResult(source=name, raw=raw, exclusions=excl, recognition=rec, breakdowns=breakdowns,
                             confusion=conf, models=models, bootstrap=boot, diagnostics=diag,
                             chance_override=chance, config=cfg, versions=software_versions(),
-                            timings=timings, seed=seed)
+                            timings=timings, seed=seed, strategies=strategies)
     if out_dir is not None:
         result.write(out_dir)
     return result

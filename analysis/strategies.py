@@ -158,7 +158,7 @@ def balance_table(tests: pd.DataFrame) -> pd.DataFrame:
         plus = int((sub["true_direction"] == 1).sum())
         b_left = int((sub["left_role"] == "B").sum())
         left_more = int(((sub["true_direction"] == 1) == (sub["left_role"] == "B")).sum())
-        swapped = int(sub["swapped"].astype(int).sum()) if "swapped" in sub else plus
+        swapped = int(pd.to_numeric(sub["swapped"]).astype(int).sum()) if "swapped" in sub else plus
         dims = []
         dim_ok = True
         for d in [x for x in DIMENSIONS if x in set(sub["true_dimension"])]:
@@ -195,6 +195,9 @@ def audit_strategies(df: pd.DataFrame, margin: float = DEFAULT_MARGIN) -> Strate
     tests = tests[tests["true_dimension"].notna() & tests["true_direction"].notna()]
     tests["true_direction"] = tests["true_direction"].astype(np.int64)
     notes = []
+    for col in ("duration_a_s", "duration_b_s"):
+        if col in tests:
+            tests[col] = pd.to_numeric(tests[col], errors="coerce")
     for col in ("duration_a_s", "duration_b_s"):
         if col in tests and tests[col].isna().any():
             tests = tests.drop(columns=[c for c in ("duration_a_s", "duration_b_s") if c in tests])

@@ -41,7 +41,10 @@ def _write_clip(path: Path, colour: tuple[int, int, int], seconds: float) -> Non
 
 def build_stimuli(root: Path, seconds: float = 1.0) -> Path:
     """A manifest with one base, a neutral clip and a +/- clip per dimension: 12 test pairs
-    (6 dimensions x 2 directions), 2 practice pairs, 2 catch pairs, and one failed-check pair."""
+    (6 dimensions x 2 directions), of which the two oac pairs are the same clips reversed (as
+    designs built before the reconciliation listed them: 11 pairs are used), 2 catch pairs, one
+    failed-check pair, and a held-out base "held" with an example pair per dimension and
+    direction and 2 practice pairs (so that no test material is shown before the test)."""
     (root / "clips").mkdir(parents=True, exist_ok=True)
     clips: list[dict[str, Any]] = []
 
@@ -80,10 +83,17 @@ def build_stimuli(root: Path, seconds: float = 1.0) -> Path:
                       "magnitude": 0.8, "clip_a": neutral, "clip_b": plus})
         pairs.append({"id": f"beat-{d}-down", "base": "beat", "kind": "test", "dimension": d, "direction": -1,
                       "magnitude": 0.8, "clip_a": neutral, "clip_b": minus})
-    pairs.append({"id": "practice-spc", "base": "beat", "kind": "practice", "dimension": "spc", "direction": 1,
-                  "magnitude": 0.8, "clip_a": neutral, "clip_b": "beat_spc_hi"})
-    pairs.append({"id": "practice-tmp", "base": "beat", "kind": "practice", "dimension": "tmp", "direction": -1,
-                  "magnitude": 0.8, "clip_a": neutral, "clip_b": "beat_tmp_lo"})
+    held = clip("held_neutral", {}, (90, 90, 160), base="held")
+    for k, d in enumerate(DIMS):
+        for direction, word in ((1, "hi"), (-1, "lo")):
+            other = clip(f"held_{d}_{word}", {d: 0.8 * direction}, (60 + 25 * k, 100 + 60 * direction, 30),
+                         base="held")
+            pairs.append({"id": f"example-held-{d}-{word}", "base": "held", "kind": "example", "dimension": d,
+                          "direction": direction, "magnitude": 0.8, "clip_a": held, "clip_b": other})
+    pairs.append({"id": "practice-spc", "base": "held", "kind": "practice", "dimension": "spc", "direction": 1,
+                  "magnitude": 0.8, "clip_a": held, "clip_b": "held_spc_hi"})
+    pairs.append({"id": "practice-tmp", "base": "held", "kind": "practice", "dimension": "tmp", "direction": -1,
+                  "magnitude": 0.8, "clip_a": held, "clip_b": "held_tmp_lo"})
     pairs.append({"id": "catch-1", "base": "beat", "kind": "catch", "dimension": None, "direction": 0,
                   "magnitude": 0.0, "clip_a": neutral, "clip_b": neutral})
     pairs.append({"id": "catch-2", "base": "beat", "kind": "catch", "dimension": None, "direction": 0,

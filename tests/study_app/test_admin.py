@@ -112,10 +112,12 @@ def test_dashboard_counts_flags_and_downloads(app: Any, db_url: str, helpers: An
     login(c)
     d = c.get("/admin/status.json").get_json()
     assert d["by_status"] == {"active": 1, "completed": 2, "abandoned": 0, "returned": 0}
-    assert d["trials_answered"] == 34
+    assert d["trials_answered"] == 32  # two complete lists of 16
     rates = {r["dimension"]: r for r in d["rates"]}
-    # 12 test pairs, each dimension twice per participant: the careful one got 2/2, the fast one 0/2
-    assert all(rates[k]["n"] == 4 and rates[k]["correct"] == 2 for k in rates)
+    # 11 test pairs, each dimension twice per participant (oac once: its two pairs are one reversed):
+    # the careful one got them all, the fast one none
+    assert all(rates[k]["n"] == (2 if k == "oac" else 4) and rates[k]["correct"] == rates[k]["n"] // 2
+               for k in rates)
     flags = sorted(d["flags"], key=lambda f: f["speeder_fraction"])
     assert flags[0]["flags"] == [] and flags[0]["catch_accuracy"] == 1.0
     assert "speeder" in flags[1]["flags"] and flags[1]["speeder_fraction"] == 1.0
@@ -185,7 +187,7 @@ def test_left_right_streak_flag(make_app: Any, db_url: str, helpers: Any) -> Non
                                                                    "rt_ms": 3000}, headers=h)
     login(c)
     f = c.get("/admin/status.json").get_json()["flags"][0]
-    assert f["longest_side_streak"] == 12 and any("same side 12" in x for x in f["flags"])
+    assert f["longest_side_streak"] == 11 and any("same side 11" in x for x in f["flags"])
 
 
 def test_mark_returned_frees_the_slot(make_app: Any, db_url: str, helpers: Any) -> None:

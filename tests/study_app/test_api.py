@@ -53,7 +53,7 @@ def test_next_contract_and_auth(client: Any, app: Any, helpers: Any) -> None:
     pid, h = helpers.new_participant(client)
     t = first_trial(client, pid, h)
     assert set(t) >= {"trial_id", "index", "total", "kind", "clips", "options"}
-    assert t["index"] == 0 and t["total"] == 17 and t["kind"] == "practice"
+    assert t["index"] == 0 and t["total"] == 16 and t["kind"] == "practice"
     assert [c["role"] for c in t["clips"]] == ["A", "B"]
     assert all(c["url"].startswith("/clips/") for c in t["clips"])
     assert len(t["options"]) == 13

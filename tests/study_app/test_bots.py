@@ -16,7 +16,7 @@ def test_bots_complete_and_answer_with_the_given_accuracy(served: Any, db_url: s
     res = simulate(srv.url, n=6, seed=7, accuracy=acc, concurrency=3)
     assert len(res) == 6 and all(r["completion_code"] == "DONE123" and r["oracle"] for r in res)
     rows = export_rows(db_url)
-    assert len(rows) == sum(r["answers"] for r in res) == 6 * 17
+    assert len(rows) == sum(r["answers"] for r in res) == 6 * 16
     assert len({r["trial_id"] for r in rows}) == len(rows)  # nothing duplicated
     assert sum(r["correct"] for r in rows) == sum(r["correct"] for r in res)
     tests = [r for r in rows if r["kind"] in ("test", "practice")]

@@ -60,10 +60,14 @@ def test_rows_follow_the_agreed_meaning(client: Any, app: Any, helpers: Any, sti
     assert [r["trial_id"] for r in rows] == [g["trial_id"] for g in given]
     n_swapped = 0
     for r, g in zip(rows, given, strict=True):
-        pair = g["pairs"][r["pair_id"]]
         assert (r["clip_a"], r["clip_b"]) == (g["a"], g["b"])            # as shown
+        if g["kind"] == "attention":  # one clip twice, named after the clip: no manifest pair
+            assert r["pair_id"] == f"attention-{g['a']}" and g["a"] == g["b"] and r["swapped"] == 0
+            pair = {"kind": "attention", "clip_a": g["a"], "clip_b": g["b"]}
+        else:
+            pair = g["pairs"][r["pair_id"]]
         swapped = (g["a"], g["b"]) == (pair["clip_b"], pair["clip_a"]) and pair["clip_a"] != pair["clip_b"]
-        if pair["kind"] != "catch":
+        if pair["kind"] not in ("catch", "attention"):
             assert r["swapped"] == int(swapped)
             n_swapped += swapped
         assert r["kind"] == g["kind"] and r["external_id"] == "ext-3" and r["left_role"] == g["left_role"]

@@ -114,7 +114,8 @@ def test_balance_of_assignment_through_the_api(make_app: Any, helpers: Any) -> N
         slots = sorted(p.slot for p in s.query(Participant))
     assert slots == list(range(n))
     shown = Counter(t.pair_id for t in tests)
-    assert len(shown) == 12 and set(shown.values()) == {n * 6 // 12}
+    # 11 pairs (the two oac pairs are one reversed), six per participant, in groups of four
+    assert len(shown) == 11 and max(shown.values()) - min(shown.values()) <= 4
     swapped = Counter(t.pair_id for t in tests if t.swapped)
     left_b = Counter(t.pair_id for t in tests if t.left_role == "B")
     for pid, k in shown.items():
