@@ -4,12 +4,20 @@ The study app's dashboard and the analysis both call :func:`apply_exclusions`, s
 flagged on the dashboard is exactly one left out of the report. Exclusion is per participant (a
 speeder *trial* is flagged in the ``speeder`` column but kept unless its participant is excluded),
 and every reason that applies is logged, not only the first.
+
+The speeder rule measures reaction time from one of two origins (``rt_origin``):
+``"playback_end"`` uses ``rt_ms`` (from answers being enabled: the end of playback under
+must-watch), ``"trial_shown"`` uses ``rt_shown_ms`` (from the trial appearing). When
+``rt_shown_ms`` is absent or empty (exports from before schema version 2), the rule falls back to
+``rt_ms`` for those rows with an :class:`RtOriginFallbackWarning`, rather than failing: an old
+export must still analyse, and the dashboard must stay up.
 """
 
 from __future__ import annotations
 
 import math
 import tomllib
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -24,6 +32,14 @@ class ExclusionRulesError(ValueError):
     """An ``[exclusions]`` table with an unknown name or an out-of-range value."""
 
 
+class RtOriginFallbackWarning(UserWarning):
+    """``rt_origin = "trial_shown"`` but some test trials have no ``rt_shown_ms``: ``rt_ms`` used there."""
+
+
+RT_ORIGINS: dict[str, str] = {"playback_end": "rt_ms", "trial_shown": "rt_shown_ms"}
+"""Speeder-rule time origin -> the export column it reads."""
+
+
 @dataclass(frozen=True)
 class ExclusionRules:
     """Thresholds of the ``[exclusions]`` table (0 disables the two accuracy rules)."""
@@ -33,6 +49,11 @@ class ExclusionRules:
     rt_floor_ms: float = 800
     max_speeder_fraction: float = 0.25
     require_complete: bool = True
+    rt_origin: str = "playback_end"
+
+    def __post_init__(self) -> None:
+        if self.rt_origin not in RT_ORIGINS:
+            raise ExclusionRulesError(f"rt_origin must be one of {', '.join(RT_ORIGINS)} (got {self.rt_origin!r})")
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, object], *, source: str = "[exclusions]") -> ExclusionRules:
@@ -47,6 +68,12 @@ class ExclusionRules:
             if name == "require_complete":
                 if not isinstance(value, bool):
                     raise ExclusionRulesError(f"{source}: require_complete must be true or false (got {value!r})")
+                kwargs[name] = value
+                continue
+            if name == "rt_origin":
+                if value not in RT_ORIGINS:
+                    raise ExclusionRulesError(f"{source}: rt_origin must be one of {', '.join(RT_ORIGINS)} "
+                                              f"(got {value!r})")
                 kwargs[name] = value
                 continue
             if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
@@ -91,6 +118,28 @@ class ExclusionResult:
 LOG_COLUMNS = ("participant_id", "reason", "detail")
 
 
+def speeder_rt(df: pd.DataFrame, rules: ExclusionRules) -> pd.Series:
+    """The reaction time (ms) the speeder rule compares with ``rt_floor_ms``, per row of ``df``.
+
+    ``rt_ms`` for ``rt_origin = "playback_end"``; ``rt_shown_ms`` for ``"trial_shown"``, falling
+    back to ``rt_ms`` (with an RtOriginFallbackWarning saying how many test trials) where it is
+    missing, so an export from before schema version 2 still gives a speeder rule.
+    """
+    col = RT_ORIGINS[rules.rt_origin]
+    base = pd.to_numeric(df["rt_ms"], errors="coerce").astype(float)
+    if col == "rt_ms":
+        return base
+    chosen = (pd.to_numeric(df[col], errors="coerce").astype(float) if col in df.columns
+              else pd.Series(np.nan, index=df.index))
+    missing = chosen.isna() & base.notna() & (df["kind"] == "test")
+    if missing.any():
+        n, total = int(missing.sum()), int((df["kind"] == "test").sum())
+        what = "the export has no rt_shown_ms column" if col not in df.columns else "rt_shown_ms is empty"
+        warnings.warn(f"rt_origin = 'trial_shown' but {what} for {n} of {total} test trials: the speeder rule "
+                      "uses rt_ms (from playback end) for those", RtOriginFallbackWarning, stacklevel=3)
+    return chosen.fillna(base)
+
+
 def participant_flags(df: pd.DataFrame, rules: ExclusionRules | None = None) -> pd.DataFrame:
     """One row per participant: status, catch/attention accuracy, speeder fraction, reasons.
 
@@ -108,7 +157,7 @@ def participant_flags(df: pd.DataFrame, rules: ExclusionRules | None = None) -> 
     catch_ok, catch_n = acc("catch")
     att_ok, att_n = acc("attention")
     test = df[df["kind"] == "test"]
-    fast = (test["rt_ms"] < rules.rt_floor_ms).groupby(test["participant_id"])
+    fast = (speeder_rt(test, rules) < rules.rt_floor_ms).groupby(test["participant_id"])
     speed_n = fast.sum().reindex(pids, fill_value=0)
     test_n = fast.size().reindex(pids, fill_value=0)
     status = g["participant_status"].first().reindex(pids)
@@ -123,6 +172,7 @@ def participant_flags(df: pd.DataFrame, rules: ExclusionRules | None = None) -> 
         "speeder_fraction": (speed_n / test_n.where(test_n > 0)).astype(float),
     }, index=pids)
     reasons: list[list[tuple[str, str]]] = [[] for _ in range(len(out))]
+    origin = "playback end" if rules.rt_origin == "playback_end" else "trial shown"
     for k, (pid, r) in enumerate(out.iterrows()):
         del pid
         if rules.require_complete and r["status"] != "completed":
@@ -137,7 +187,7 @@ def participant_flags(df: pd.DataFrame, rules: ExclusionRules | None = None) -> 
                                f"{rules.min_attention_accuracy:.0%})"))
         if r["n_test"] > 0 and r["speeder_fraction"] > rules.max_speeder_fraction:
             reasons[k].append(("speeder", f"{r['speeder_trials']}/{r['n_test']} test trials faster than "
-                               f"{rules.rt_floor_ms:g} ms ({r['speeder_fraction']:.0%} > "
+                               f"{rules.rt_floor_ms:g} ms from {origin} ({r['speeder_fraction']:.0%} > "
                                f"{rules.max_speeder_fraction:.0%})"))
     out["excluded"] = pd.Series([bool(x) for x in reasons], index=out.index, dtype=bool)
     out["reasons"] = [";".join(c for c, _ in x) for x in reasons]
@@ -149,7 +199,7 @@ def apply_exclusions(df: pd.DataFrame, rules: ExclusionRules | None = None) -> E
     """Drop the participants the rules exclude; log each (participant, reason, detail).
 
     ``df`` may be a raw export frame or a loaded one; the kept rows carry a 0/1 ``speeder``
-    column (test trial faster than ``rt_floor_ms``).
+    column (test trial faster than ``rt_floor_ms`` from the ``rt_origin``).
     """
     rules = rules or ExclusionRules()
     df = ensure_loaded(df)
@@ -162,7 +212,9 @@ def apply_exclusions(df: pd.DataFrame, rules: ExclusionRules | None = None) -> E
     log = pd.DataFrame(log_rows, columns=list(LOG_COLUMNS))
     excluded = tuple(flags.index[flags["excluded"].to_numpy(dtype=bool)].tolist())
     kept = df[~df["participant_id"].isin(excluded)].copy()
-    kept["speeder"] = ((kept["kind"] == "test") & (kept["rt_ms"] < rules.rt_floor_ms)).astype(np.int64)
+    with warnings.catch_warnings():  # participant_flags has already warned about a fallback
+        warnings.simplefilter("ignore", RtOriginFallbackWarning)
+        kept["speeder"] = ((kept["kind"] == "test") & (speeder_rt(kept, rules) < rules.rt_floor_ms)).astype(np.int64)
     kept.attrs = dict(df.attrs)
     flags.attrs = {}
     return ExclusionResult(kept=kept.reset_index(drop=True), log=log, excluded_ids=excluded,

@@ -38,6 +38,22 @@ A contract-only export counts its participants as completed, nothing as swapped,
 ``n_options``: 13 when it holds catch trials or "no difference" answers, else 12.
 """
 
+OPTIONAL_NUMBERS: dict[str, tuple[bool, float | None, float | None]] = {
+    "rt_shown_ms": (False, 0, None), "visible_a": (False, 0, 1), "visible_b": (False, 0, 1),
+    "duration_a_s": (False, 0, None), "duration_b_s": (False, 0, None), "seed": (True, None, None),
+    "slot": (True, 0, None), "demo_age": (True, 0, None), "demo_screen_width": (False, 0, None),
+    "demo_screen_height": (False, 0, None), "q_difficulty": (True, 1, 5),
+}
+"""Numeric columns of schema version 2 (integer?, low, high): optional, empty allowed, NaN when absent."""
+OPTIONAL_BOOLEANS: tuple[str, ...] = ("q_videos_ok",)
+"""0/1 columns that may be empty (an unanswered question): nullable Int64, <NA> when absent."""
+OPTIONAL_TEXT: tuple[str, ...] = (
+    "user_agent", "demo_gender", "demo_handedness", "demo_native_language", "demo_device", "q_strategy",
+    "q_comments", "preflight",
+)
+"""Free-text columns (``preflight`` is the pre-flight check as compact JSON): '' when absent."""
+OPTIONAL_COLUMNS: tuple[str, ...] = (*OPTIONAL_NUMBERS, *OPTIONAL_BOOLEANS, *OPTIONAL_TEXT)
+
 KINDS = ("test", "catch", "practice", "attention")
 STATUSES = ("active", "completed", "abandoned", "returned")
 VALIDATED_FLAG = "gesturelab.analysis.validated"
@@ -151,6 +167,9 @@ def load_responses(source: str | Path | pd.DataFrame) -> pd.DataFrame:
     for col, default in EXTENDED_COLUMNS.items():
         if col not in raw.columns:
             raw[col] = _infer_n_options(raw) if col == "n_options" else default
+    for col in OPTIONAL_COLUMNS:  # exports from before schema version 2 have none of these
+        if col not in raw.columns:
+            raw[col] = ""
     ck = _Checker(raw.reset_index(drop=True), name, labels)
     return _validate(ck)
 
@@ -221,6 +240,17 @@ def _validate(ck: _Checker) -> pd.DataFrame:
     out["video_failed"] = failed
     out["participant_started_at"] = t["participant_started_at"]
     out["participant_completed_at"] = t["participant_completed_at"]
+    for col, (integer, low, high) in OPTIONAL_NUMBERS.items():
+        out[col] = ck.number(col, empty_ok=True, integer=integer, low=low, high=high)
+    for col in OPTIONAL_BOOLEANS:
+        b = t[col].str.lower()
+        val = b.map(_BOOLS)
+        ck.fail(col, (b != "").to_numpy() & val.isna().to_numpy(), "a boolean must be 0 or 1 (or empty)")
+        out[col] = val.astype("Int64")
+    for col in OPTIONAL_TEXT:
+        out[col] = t[col]
+    if (out["preflight"] != "").any():
+        _check_json_objects(ck, out["preflight"])
 
     dup = out["trial_id"].duplicated(keep=False).to_numpy()
     ck.fail("trial_id", dup, "duplicate trial_id (one row per answered trial)")
@@ -239,7 +269,7 @@ def _validate(ck: _Checker) -> pd.DataFrame:
     sign = np.where(out["swapped"].to_numpy() == 1, -1, 1)
     out["manifest_direction"] = (out["true_direction"] * sign).astype("Int64")
     out["chance"] = 1.0 / out["n_options"].to_numpy(dtype=float)
-    order = [c for c in (*REQUIRED_COLUMNS, *EXTENDED_COLUMNS) if c in out.columns]
+    order = [c for c in (*REQUIRED_COLUMNS, *EXTENDED_COLUMNS, *OPTIONAL_COLUMNS) if c in out.columns]
     out = out[order + [c for c in out.columns if c not in order]]
     extra = [c for c in ck.raw.columns if c not in out.columns]
     for c in extra:
@@ -249,6 +279,21 @@ def _validate(ck: _Checker) -> pd.DataFrame:
     out.attrs["source"] = ck.source
     out.attrs["video_failed_dropped"] = int(vf.sum())
     return out
+
+
+def _check_json_objects(ck: _Checker, texts: pd.Series) -> None:
+    """``preflight`` cells are empty or a JSON object (the export writes them compact)."""
+    import json
+
+    def bad(v: str) -> bool:
+        if v == "":
+            return False
+        try:
+            return not isinstance(json.loads(v), dict)
+        except ValueError:
+            return True
+
+    ck.fail("preflight", texts.map(bad).to_numpy(dtype=bool), "must be empty or a JSON object")
 
 
 def _check_pairs(ck: _Checker, out: pd.DataFrame, vf: np.ndarray) -> None:

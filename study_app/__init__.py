@@ -14,8 +14,9 @@ from pathlib import Path
 from typing import Any
 
 from flask import Flask
+from werkzeug.middleware.proxy_fix import ProxyFix
 
-from .config import ConfigError, StudyConfig, config_from
+from .config import MAX_TRUSTED_PROXIES, ConfigError, StudyConfig, config_from
 from .db import DEFAULT_DB_URL, Database
 from .manifest import ManifestError, load_manifest
 
@@ -31,6 +32,21 @@ def _env_flag(name: str) -> bool | None:
     return v.strip().lower() in ("1", "true", "yes", "on")
 
 
+def trusted_proxies(cfg: StudyConfig) -> int:
+    """$GESTURELAB_TRUSTED_PROXIES if set (a whole number 0-10), else the config's [server] value."""
+    env = os.environ.get("GESTURELAB_TRUSTED_PROXIES")
+    if env is None or env.strip() == "":
+        return cfg.trusted_proxies
+    try:
+        n = int(env.strip())
+    except ValueError:
+        n = -1
+    if not 0 <= n <= MAX_TRUSTED_PROXIES:
+        raise ConfigError(f"GESTURELAB_TRUSTED_PROXIES={env!r}: expected a whole number from 0 to "
+                          f"{MAX_TRUSTED_PROXIES} (how many reverse proxies sit in front of the app)")
+    return n
+
+
 def create_app(config: Mapping[str, Any] | str | Path | StudyConfig | None = None, *,
                stimuli_dir: str | Path | None = None, db_url: str | None = None,
                testing: bool = False) -> Flask:
@@ -41,7 +57,8 @@ def create_app(config: Mapping[str, Any] | str | Path | StudyConfig | None = Non
     $GESTURELAB_STIMULI, else the config's `stimuli`; the database is `db_url`, else
     $GESTURELAB_DB, else SQLite `gesturelab.db` in the working folder. $GESTURELAB_SECRET_KEY signs
     admin sessions (random per process if unset); $GESTURELAB_ALLOW_BOTS=1 enables the oracle the
-    simulated participants use.
+    simulated participants use. $GESTURELAB_TRUSTED_PROXIES (else [server] trusted_proxies, default
+    0) is how many reverse proxies in front of the app to believe X-Forwarded-For/-Proto from.
     """
     from . import admin, api, clips, pages, runs, security
 
@@ -68,6 +85,11 @@ def create_app(config: Mapping[str, Any] | str | Path | StudyConfig | None = Non
         JSON_SORT_KEYS=False,
     )
     app.json.sort_keys = False  # type: ignore[attr-defined]
+    proxies = trusted_proxies(cfg)
+    if proxies:
+        # request.remote_addr becomes the client the last `proxies` hops saw: the login limiter
+        # keys on it. Never on by default: without a proxy anyone could forge X-Forwarded-For.
+        app.wsgi_app = ProxyFix(app.wsgi_app, x_for=proxies, x_proto=proxies)  # type: ignore[method-assign]
     app.extensions["gesturelab"] = runs.State(cfg=cfg, manifest=manifest, db=db, study_id=study_id)
     security.install(app)
     app.register_blueprint(api.bp)

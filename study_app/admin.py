@@ -1,4 +1,4 @@
-"""Researcher side: login, live dashboard, pause/resume, CSV/JSON download.
+"""Researcher side: login, live dashboard, per-participant view, pause/resume, CSV/JSON downloads.
 
 Every figure about the answers comes from the analysis package run on the export's table (the
 same code as the final report): recognition rates, each participant's catch/attention accuracy,
@@ -33,7 +33,7 @@ from . import export, runs
 from .db import Database
 from .models import Admin, Participant, utcnow
 from .models import Response as Answer
-from .security import check_csrf, csrf_token
+from .security import check_csrf, csrf_token, login_key
 
 bp = Blueprint("admin", __name__, url_prefix="/admin")
 MIN_PASSWORD = 8
@@ -80,12 +80,13 @@ def login():  # type: ignore[no-untyped-def]
     error = None
     if request.method == "POST":
         check_csrf()
-        ip = request.remote_addr or "?"
-        if st.login_limiter.blocked(ip):
-            return render_template("login.html", cfg=st.cfg,
-                                   error="Too many failed attempts; wait a few minutes."), 429
         user = request.form.get("username", "")
         pw = request.form.get("password", "")
+        # per account AND address: an attacker locks out only their own address, not the admin's
+        key = login_key(user, request.remote_addr)
+        if st.login_limiter.blocked(key):
+            return render_template("login.html", cfg=st.cfg,
+                                   error="Too many failed attempts; wait a few minutes."), 429
         with st.db.reading() as s:
             a = s.get(Admin, user) if user else None
             ok = a is not None and check_password_hash(a.password_hash, pw)
@@ -94,7 +95,7 @@ def login():  # type: ignore[no-untyped-def]
             session["admin"] = user
             nxt = request.args.get("next", "")
             return redirect(nxt if nxt.startswith("/admin") else url_for("admin.dashboard"))
-        st.login_limiter.hit(ip)
+        st.login_limiter.hit(key)
         error = "Wrong username or password."
         return render_template("login.html", cfg=st.cfg, error=error), 401
     return render_template("login.html", cfg=st.cfg, error=error)
@@ -153,13 +154,90 @@ def status_json():  # type: ignore[no-untyped-def]
 @bp.get("/export.<fmt>")
 @login_required
 def download(fmt: str):  # type: ignore[no-untyped-def]
+    return _download(fmt, "responses")
+
+
+@bp.get("/participants.<fmt>")
+@login_required
+def download_participants(fmt: str):  # type: ignore[no-untyped-def]
+    return _download(fmt, "participants")
+
+
+def _download(fmt: str, table: str) -> Response:
+    """The same text as `gesturelab export [--table participants]` (both use export.export_text)."""
     if fmt not in export.FORMATS:
         abort(404)
-    st = state()
-    text = export.render(export.export_rows(st.db.engine), fmt)
+    text, _ = export.export_text(state().db.engine, fmt, table)
     mime = "text/csv" if fmt == "csv" else "application/json"
     return Response(text, mimetype=mime, headers={
-        "Content-Disposition": f"attachment; filename=responses.{fmt}"})
+        "Content-Disposition": f"attachment; filename={table}.{fmt}"})
+
+
+@bp.get("/participants/<participant_id>")
+@login_required
+def participant(participant_id: str):  # type: ignore[no-untyped-def]
+    """One participant's run: what they told us, the pre-flight check, the analysis' flags, each trial."""
+    st = state()
+    with st.db.reading() as s:
+        p = s.get(Participant, participant_id)
+        if p is None or p.study_id != st.study_id:
+            abort(404)
+    return render_template("participant.html", cfg=st.cfg, p=participant_data(st, participant_id))
+
+
+def participant_data(st: runs.State, participant_id: str) -> dict[str, Any]:
+    """The participant table's row, the trial list with answers, and the exclusion flags.
+
+    Flags come from analysis.exclude.participant_flags on this participant's export rows; the
+    rules are per participant, so this is the very row the dashboard (all participants) shows.
+    """
+    import json
+
+    from sqlalchemy import select as sel
+
+    from .models import Trial
+
+    info = export.export_participants(st.db.engine, participant=participant_id)[0]
+    with st.db.reading() as s:
+        pairs = s.execute(sel(Trial, Answer).outerjoin(Answer, Answer.trial_id == Trial.id)
+                          .where(Trial.participant_id == participant_id).order_by(Trial.index)).all()
+        trials = [{"index": t.index, "kind": t.kind, "pair_id": t.pair_id, "shown": t.true_dimension,
+                   "direction": t.true_direction, "clip_a": t.clip_a, "clip_b": t.clip_b,
+                   "duration_a_s": t.duration_a_s, "duration_b_s": t.duration_b_s, "video_failed": t.video_failed,
+                   "answered": a is not None,
+                   "answer": None if a is None else st.cfg.label_of(a.dimension, a.direction),
+                   "answer_code": None if a is None else (f"{a.dimension}{a.direction:+d}" if a.dimension else "none"),
+                   "rt_ms": None if a is None else a.rt_ms, "rt_shown_ms": None if a is None else a.rt_shown_ms,
+                   "visible_a": None if a is None else a.visible_a, "visible_b": None if a is None else a.visible_b,
+                   "replays_a": None if a is None else a.replays_a, "replays_b": None if a is None else a.replays_b,
+                   "blur_count": None if a is None else a.blur_count,
+                   "answered_at": None if a is None else export.iso(a.answered_at)}
+                  for t, a in pairs]
+    rows = export.export_rows(st.db.engine, participant=participant_id)
+    flags: dict[str, Any] | None = None
+    error = None
+    if rows:
+        import pandas as pd
+
+        from analysis.exclude import participant_flags
+        from analysis.load import load_responses
+
+        try:
+            df = load_responses(pd.read_csv(io.StringIO(export.to_csv(rows))))
+            f = participant_flags(df, st.cfg.exclusions)
+            if participant_id in f.index:
+                r = f.loc[participant_id]
+                details = f.attrs["reason_details"][list(f.index).index(participant_id)]
+                flags = {"excluded": bool(r["excluded"]), "reasons": [{"code": c, "detail": t} for c, t in details],
+                         **{k: _plain(r[k]) for k in ("n_test", "catch_accuracy", "attention_accuracy",
+                                                      "speeder_trials", "speeder_fraction")}}
+        except Exception as e:  # as on the dashboard: the page stays up and says what broke
+            error = f"{type(e).__name__}: {e}"
+    pre = info["preflight"]
+    return {**info, "demographics": {k: info[f"demo_{k}"] for k in runs.DEMOGRAPHIC_KEYS},
+            "questionnaire": {k: info[f"q_{k}"] for k in runs.QUESTIONNAIRE_KEYS},
+            "preflight_text": json.dumps(pre, indent=1, ensure_ascii=False) if pre is not None else None,
+            "trials": trials, "flags": flags, "analysis_error": error}
 
 
 FLAG_TEXT = {"catch": "failed catch trials", "attention": "failed attention trials", "speeder": "speeder"}

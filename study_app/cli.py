@@ -62,23 +62,34 @@ def serve(stimuli: str | None, config: str | None, db: str | None, host: str, po
 
 @click.command()
 @click.option("--db", "db", required=True, help="Database URL or SQLite file.")
-@click.option("-o", "--output", "output", required=True, type=click.Path(dir_okay=False), help="Output file.")
+@click.option("-o", "--output", "output", required=True, type=click.Path(dir_okay=False, allow_dash=True),
+              help="Output file, or - for standard output (the summary line then goes to standard error).")
 @click.option("--format", "fmt", type=click.Choice(["csv", "json"]), default=None,
               help="Default: from the output file's extension, else csv.")
-def export(db: str, output: str, fmt: str | None) -> None:
-    """Export the responses of a study database as CSV or JSON (one row per answered trial)."""
-    from .export import ExportError, write_export
+@click.option("--table", "table", type=click.Choice(["responses", "participants"]), default="responses",
+              show_default=True, help="responses: one row per answered trial; participants: one row per participant.")
+@click.option("--participants", "participants", is_flag=True, help="Same as --table participants.")
+def export(db: str, output: str, fmt: str | None, table: str, participants: bool) -> None:
+    """Export a study database as CSV or JSON: the responses (one row per answered trial) or the participants."""
+    from .export import ExportError, export_text, write_export
 
+    table = "participants" if participants else table
     fmt = fmt or ("json" if Path(output).suffix.lower() == ".json" else "csv")
     try:
-        n = write_export(db, output, fmt)
+        if output == "-":
+            text, n = export_text(db, fmt, table)
+            sys.stdout.write(text)
+            sys.stdout.flush()
+        else:
+            n = write_export(db, output, fmt, table)
     except ExportError as e:
         _fail(str(e))
         return
     except OSError as e:
         _fail(f"{output}: cannot write: {e.strerror or e}")
         return
-    click.echo(f"wrote {n} rows to {output}")
+    what = "participant rows" if table == "participants" else "rows"
+    click.echo(f"wrote {n} {what} to {'standard output' if output == '-' else output}", err=output == "-")
 
 
 @click.group()

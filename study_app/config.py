@@ -16,7 +16,7 @@ from functools import cached_property
 from pathlib import Path
 from typing import Any
 
-from analysis.exclude import ExclusionRules
+from analysis.exclude import RT_ORIGINS, ExclusionRules
 
 DIMENSIONS: tuple[str, ...] = ("oac", "spc", "tmp", "flt", "pwr", "rep")
 
@@ -105,6 +105,7 @@ class StudyConfig:
     allow_bots: bool = False
     streak_flag: int = 8
     exclusions: Exclusions = field(default_factory=Exclusions)
+    trusted_proxies: int = 0                 # [server]: reverse proxies whose X-Forwarded-For is believed
     source: str | None = None
 
     @cached_property
@@ -159,8 +160,13 @@ _EXCLUSIONS: dict[str, tuple[type | tuple[type, ...], Any]] = {
     "rt_floor_ms": ((int, float), lambda v: 0 <= v <= 600_000),
     "max_speeder_fraction": ((int, float), lambda v: 0 <= v <= 1),
     "require_complete": (bool, None),
+    "rt_origin": (str, lambda v: v in RT_ORIGINS),
 }
-_TABLES = {"study", "texts", "options", "explanations", "exclusions"}
+MAX_TRUSTED_PROXIES = 10
+_SERVER: dict[str, tuple[type | tuple[type, ...], Any]] = {
+    "trusted_proxies": (int, lambda v: 0 <= v <= MAX_TRUSTED_PROXIES),
+}
+_TABLES = {"study", "texts", "options", "explanations", "exclusions", "server"}
 
 
 def _line_of(text: str | None, table: str | None, key: str) -> int | None:
@@ -253,11 +259,18 @@ def parse_config(data: Mapping[str, Any], *, source: str = "<config>", text: str
     for key, value in data.get("exclusions", {}).items():
         if key not in _EXCLUSIONS:
             raise ctx.fail("exclusions", key, f"unknown rule; expected one of {', '.join(_EXCLUSIONS)}")
+        if key == "rt_origin" and isinstance(value, str) and value not in RT_ORIGINS:
+            raise ctx.fail("exclusions", key, f"unknown time origin {value!r}; expected one of "
+                           f"{', '.join(RT_ORIGINS)} (from playback end = rt_ms, from trial shown = rt_shown_ms)")
         ex[key] = _check(ctx, "exclusions", key, value, _EXCLUSIONS[key])
     for k in ("min_catch_accuracy", "min_attention_accuracy", "rt_floor_ms", "max_speeder_fraction"):
         if k in ex:
             ex[k] = float(ex[k])
     kw["exclusions"] = Exclusions(**ex)
+    for key, value in data.get("server", {}).items():
+        if key not in _SERVER:
+            raise ctx.fail("server", key, f"unknown key; expected one of {', '.join(_SERVER)}")
+        kw[key] = _check(ctx, "server", key, value, _SERVER[key])
     cfg = StudyConfig(source=source, **kw)
     if cfg.catch_trials and not cfg.no_difference:
         raise ctx.fail("study", "catch_trials",

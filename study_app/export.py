@@ -1,7 +1,10 @@
 """The responses export: one row per answered (or reported-as-not-playing) trial.
 
 The column order and meaning are agreed with analysis (docs/study-app.md); the CLI, the admin
-download and `export_dataframe` all go through `export_rows`, so they cannot disagree.
+download and `export_dataframe` all go through `export_rows`, so they cannot disagree. Every
+participant-level measurement (demographics, questionnaire, user agent, pre-flight check) is
+repeated on each of the participant's rows (the tidy-table convention), and `export_participants`
+gives the same values once per participant, including those who have answered nothing yet.
 """
 
 from __future__ import annotations
@@ -13,10 +16,11 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
-from sqlalchemy import Engine, inspect, or_, select
+from sqlalchemy import Engine, case, func, inspect, or_, select
 
 from .db import make_engine, normalise_url
 from .models import Participant, Response, Study, Trial
+from .runs import DEMOGRAPHIC_KEYS, QUESTIONNAIRE_KEYS
 
 COLUMNS: tuple[str, ...] = (
     "participant_id", "external_id", "trial_index", "trial_id", "pair_id", "kind", "base",
@@ -25,8 +29,19 @@ COLUMNS: tuple[str, ...] = (
     "study", "participant_status", "swapped", "left_role", "n_options", "expected_dimension",
     "expected_direction", "replays_a", "replays_b", "watch_coverage", "blur_count", "screen_width",
     "screen_height", "video_failed", "participant_started_at", "participant_completed_at",
+    # appended in schema version 2 (never reorder the ones above: analysis and CONTRACTS rely on them)
+    "rt_shown_ms", "visible_a", "visible_b", "duration_a_s", "duration_b_s", "seed", "slot", "user_agent",
+    *(f"demo_{k}" for k in DEMOGRAPHIC_KEYS), *(f"q_{k}" for k in QUESTIONNAIRE_KEYS), "preflight",
 )
+PARTICIPANT_COLUMNS: tuple[str, ...] = (
+    "participant_id", "external_id", "study", "status", "started_at", "completed_at", "last_seen_at",
+    "seed", "slot", "n_options", "n_trials", "n_answered", "n_video_failed", "study_ext", "session_ext",
+    "user_agent", *(f"demo_{k}" for k in DEMOGRAPHIC_KEYS), *(f"q_{k}" for k in QUESTIONNAIRE_KEYS), "preflight",
+)
+"""`gesturelab export --participants`: one row per participant (n_trials counts the trials that
+are still to be shown or answered, i.e. not the ones replaced after a video failure)."""
 FORMATS = ("csv", "json")
+TABLES = ("responses", "participants")
 
 
 class ExportError(RuntimeError):
@@ -63,17 +78,51 @@ def _engine(db: str | Engine) -> tuple[Engine, bool]:
 
 _T, _P, _R, _S = Trial.__table__, Participant.__table__, Response.__table__, Study.__table__
 _TRIAL = ("index", "id", "pair_id", "kind", "base", "true_dimension", "true_direction", "magnitude",
-          "clip_a", "clip_b", "swapped", "left_role", "expected_dimension", "expected_direction", "video_failed")
+          "clip_a", "clip_b", "swapped", "left_role", "expected_dimension", "expected_direction", "video_failed",
+          "duration_a_s", "duration_b_s")
 _PARTICIPANT = ("id", "external_id", "status", "n_options", "created_at", "completed_at")
 _RESPONSE = ("trial_id", "dimension", "direction", "rt_ms", "answered_at", "replays_a", "replays_b",
-             "watch_coverage", "blur_count", "screen_width", "screen_height")
+             "watch_coverage", "blur_count", "screen_width", "screen_height", "rt_shown_ms", "visible_a", "visible_b")
+_PEOPLE = ("id", "external_id", "status", "n_options", "created_at", "completed_at", "last_seen_at", "seed", "slot",
+           "study_ext", "session_ext", "user_agent", "demographics", "questionnaire", "preflight")
 
 
-def export_rows(db: str | Engine, study: str | None = None) -> list[dict[str, Any]]:
+def _form(values: Any, keys: Any, prefix: str) -> dict[str, Any]:
+    """A stored form (JSON object) flattened to one cell per known key; booleans as 0/1 like the rest."""
+    d = values if isinstance(values, dict) else {}
+    out = {}
+    for k in keys:
+        v = d.get(k)
+        out[f"{prefix}{k}"] = _b(v) if isinstance(v, bool) else (None if v == "" else v)
+    return out
+
+
+def _participant_fields(m: Any) -> dict[str, Any]:
+    """The participant-level cells shared by both tables (preflight stays an object until rendered)."""
+    pre = m["preflight"]
+    return {"seed": m["seed"], "slot": m["slot"], "user_agent": m["user_agent"],
+            **_form(m["demographics"], DEMOGRAPHIC_KEYS, "demo_"),
+            **_form(m["questionnaire"], QUESTIONNAIRE_KEYS, "q_"),
+            "preflight": pre if isinstance(pre, dict) and pre else None}
+
+
+def _people(conn: Any, study: str | None, participant: str | None) -> Any:
+    q = (select(*(_P.c[c] for c in _PEOPLE), _S.c.name.label("study"))
+         .select_from(_P.join(_S, _P.c.study_id == _S.c.id))
+         .order_by(_S.c.name, _P.c.created_at, _P.c.id))
+    if study is not None:
+        q = q.where(_S.c.name == study)
+    if participant is not None:
+        q = q.where(_P.c.id == participant)
+    return conn.execute(q).mappings().all()
+
+
+def export_rows(db: str | Engine, study: str | None = None, participant: str | None = None) -> list[dict[str, Any]]:
     """Rows (dicts in COLUMNS order) of every answered or video-failed trial, by participant and index.
 
     One Core query over the ORM's tables (the dashboard runs this every refresh: ORM objects for
-    every trial, participant and answer cost about three times as much).
+    every trial, participant and answer cost about three times as much); the participant-level
+    JSON columns come from a second query, decoded once per participant rather than once per row.
     """
     engine, own = _engine(db)
     try:
@@ -85,14 +134,51 @@ def export_rows(db: str | Engine, study: str | None = None) -> list[dict[str, An
              .order_by(_S.c.name, _P.c.created_at, _P.c.id, _T.c.index))
         if study is not None:
             q = q.where(_S.c.name == study)
+        if participant is not None:
+            q = q.where(_P.c.id == participant)
         with engine.connect() as conn:
-            return [_row(m) for m in conn.execute(q).mappings()]
+            people = {m["id"]: _participant_fields(m) for m in _people(conn, study, participant)}
+            return [_row(m, people[m["p_id"]]) for m in conn.execute(q).mappings()]
     finally:
         if own:
             engine.dispose()
 
 
-def _row(m: Any) -> dict[str, Any]:
+def export_participants(db: str | Engine, study: str | None = None,
+                        participant: str | None = None) -> list[dict[str, Any]]:
+    """One row (PARTICIPANT_COLUMNS) per participant, answered trials or not, in export order."""
+    engine, own = _engine(db)
+    try:
+        with engine.connect() as conn:
+            people = _people(conn, study, participant)
+            counts = select(_T.c.participant_id, func.count(_T.c.id).label("n"),
+                            func.count(_R.c.trial_id).label("answered"),
+                            func.sum(case((_T.c.video_failed.is_(True), 1), else_=0)).label("failed")
+                            ).select_from(_T.outerjoin(_R, _R.c.trial_id == _T.c.id)).group_by(_T.c.participant_id)
+            if participant is not None:
+                counts = counts.where(_T.c.participant_id == participant)
+            elif study is not None:
+                counts = counts.where(_T.c.participant_id.in_(
+                    select(_P.c.id).join(_S, _P.c.study_id == _S.c.id).where(_S.c.name == study)))
+            n = {r.participant_id: r for r in conn.execute(counts)}
+    finally:
+        if own:
+            engine.dispose()
+    out = []
+    for m in people:
+        c = n.get(m["id"])
+        failed = int(c.failed or 0) if c else 0
+        row = {"participant_id": m["id"], "external_id": m["external_id"], "study": m["study"], "status": m["status"],
+               "started_at": iso(m["created_at"]), "completed_at": iso(m["completed_at"]),
+               "last_seen_at": iso(m["last_seen_at"]), "n_options": m["n_options"],
+               "n_trials": (int(c.n) - failed) if c else 0, "n_answered": int(c.answered) if c else 0,
+               "n_video_failed": failed, "study_ext": m["study_ext"], "session_ext": m["session_ext"],
+               **_participant_fields(m)}
+        out.append({k: row[k] for k in PARTICIPANT_COLUMNS})
+    return out
+
+
+def _row(m: Any, person: dict[str, Any]) -> dict[str, Any]:
     kind = m["t_kind"]
     if kind == "catch":
         exp_dim, exp_dir = None, None
@@ -126,38 +212,60 @@ def _row(m: Any) -> dict[str, Any]:
         "screen_width": answer("r_screen_width"), "screen_height": answer("r_screen_height"),
         "video_failed": _b(m["t_video_failed"]), "participant_started_at": iso(m["p_created_at"]),
         "participant_completed_at": iso(m["p_completed_at"]),
+        "rt_shown_ms": answer("r_rt_shown_ms"), "visible_a": answer("r_visible_a"), "visible_b": answer("r_visible_b"),
+        "duration_a_s": m["t_duration_a_s"], "duration_b_s": m["t_duration_b_s"], **person,
     }
     return {c: row[c] for c in COLUMNS}
 
 
-def to_csv(rows: list[dict[str, Any]]) -> str:
+def _cell(v: Any) -> Any:
+    """A CSV cell: empty for None, compact JSON for an object (preflight); the csv module quotes
+    commas, quotes and newlines, so free text survives a round trip."""
+    if v is None:
+        return ""
+    if isinstance(v, dict | list):
+        return json.dumps(v, separators=(",", ":"), ensure_ascii=False)
+    return v
+
+
+def to_csv(rows: list[dict[str, Any]], columns: tuple[str, ...] = COLUMNS) -> str:
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(COLUMNS)
+    w.writerow(columns)
     for row in rows:
-        w.writerow(["" if row[c] is None else row[c] for c in COLUMNS])
+        w.writerow([_cell(row[c]) for c in columns])
     return buf.getvalue()
 
 
-def to_json(rows: list[dict[str, Any]]) -> str:
-    return json.dumps({"columns": list(COLUMNS), "rows": rows}, indent=1, ensure_ascii=False) + "\n"
+def to_json(rows: list[dict[str, Any]], columns: tuple[str, ...] = COLUMNS) -> str:
+    return json.dumps({"columns": list(columns), "rows": rows}, indent=1, ensure_ascii=False) + "\n"
 
 
-def render(rows: list[dict[str, Any]], fmt: str) -> str:
+def render(rows: list[dict[str, Any]], fmt: str, columns: tuple[str, ...] = COLUMNS) -> str:
     if fmt not in FORMATS:
         raise ExportError(f"unknown export format {fmt!r}; expected csv or json")
-    return to_csv(rows) if fmt == "csv" else to_json(rows)
+    return to_csv(rows, columns) if fmt == "csv" else to_json(rows, columns)
 
 
-def write_export(db: str | Engine, path: str | Path, fmt: str = "csv") -> int:
+def export_text(db: str | Engine, fmt: str = "csv", table: str = "responses") -> tuple[str, int]:
+    """The rendered export of one table ("responses" or "participants") and its row count."""
+    if table not in TABLES:
+        raise ExportError(f"unknown export table {table!r}; expected {' or '.join(TABLES)}")
+    if table == "participants":
+        rows, cols = export_participants(db), PARTICIPANT_COLUMNS
+    else:
+        rows, cols = export_rows(db), COLUMNS
+    return render(rows, fmt, cols), len(rows)
+
+
+def write_export(db: str | Engine, path: str | Path, fmt: str = "csv", table: str = "responses") -> int:
     """Write the export to `path` (atomically: a failed export leaves no half file); returns rows."""
-    rows = export_rows(db)
-    text = render(rows, fmt)
+    text, n = export_text(db, fmt, table)
     out = Path(path)
     tmp = out.with_name(out.name + ".part")
     tmp.write_text(text, encoding="utf-8")
     tmp.replace(out)
-    return len(rows)
+    return n
 
 
 def export_dataframe(db_url: str | Engine):  # type: ignore[no-untyped-def]

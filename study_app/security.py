@@ -40,8 +40,20 @@ class ApiError(Exception):
         self.status, self.error, self.detail = status, error, detail
 
 
+def login_key(username: str, address: str | None) -> str:
+    """The login limiter's key: account AND client address.
+
+    Per address alone, everyone behind one (untrusted) proxy shares a key; per account alone, one
+    attacker locks the admin out from everywhere. `address` is `request.remote_addr`, which is
+    the X-Forwarded-For client only when the app trusts its proxies ([server] trusted_proxies).
+    """
+    return f"{address or '?'}\n{username[:64]}"
+
+
 class RateLimiter:
     """At most `limit` events per `window` seconds per key (in memory, per app instance)."""
+
+    MAX_KEYS = 10_000  # past this many keys, idle ones are dropped (key spraying must not grow memory)
 
     def __init__(self, limit: int, window: float) -> None:
         self.limit, self.window = limit, window
@@ -52,6 +64,8 @@ class RateLimiter:
         """Record an event; False if the key is over its limit (the event is still counted)."""
         now = time.monotonic()
         with self._lock:
+            if key not in self._events and len(self._events) >= self.MAX_KEYS:
+                self._events = {k: q for k, q in self._events.items() if q and q[-1] > now - self.window}
             q = self._events.setdefault(key, deque())
             while q and q[0] <= now - self.window:
                 q.popleft()

@@ -12,7 +12,7 @@ from typing import Any
 from click.testing import CliRunner
 
 from study_app.cli import export as export_cmd
-from study_app.export import COLUMNS, export_dataframe, export_rows, to_csv
+from study_app.export import COLUMNS, PARTICIPANT_COLUMNS, export_dataframe, export_participants, export_rows, to_csv
 
 AGREED = ("participant_id, external_id, trial_index, trial_id, pair_id, kind, base, true_dimension, "
           "true_direction, magnitude, clip_a, clip_b, response_dimension, response_direction, "
@@ -50,8 +50,23 @@ def run_participant(client: Any, helpers: Any, stimuli_dir: Path, seed: int) -> 
                       "left_role": t["left_role"], "pairs": pairs})
 
 
+V2 = ("rt_shown_ms, visible_a, visible_b, duration_a_s, duration_b_s, seed, slot, user_agent, demo_age, "
+      "demo_gender, demo_handedness, demo_native_language, demo_device, demo_screen_width, demo_screen_height, "
+      "q_difficulty, q_videos_ok, q_strategy, q_comments, preflight")
+
+
 def test_columns_in_agreed_order() -> None:
-    assert list(COLUMNS) == [c.strip() for c in AGREED.split(",")]
+    """The agreed columns first, unchanged; the schema-2 ones appended after them."""
+    agreed = [c.strip() for c in AGREED.split(",")]
+    assert list(COLUMNS[:len(agreed)]) == agreed
+    assert list(COLUMNS[len(agreed):]) == [c.strip() for c in V2.split(",")]
+
+
+def test_flattened_form_columns_follow_the_apps_form_keys() -> None:
+    from study_app.runs import DEMOGRAPHIC_KEYS, QUESTIONNAIRE_KEYS
+
+    assert [c[5:] for c in COLUMNS if c.startswith("demo_")] == list(DEMOGRAPHIC_KEYS)
+    assert [c[2:] for c in COLUMNS if c.startswith("q_")] == list(QUESTIONNAIRE_KEYS)
 
 
 def test_rows_follow_the_agreed_meaning(client: Any, app: Any, helpers: Any, stimuli_dir: Path, db_url: str) -> None:
@@ -135,3 +150,96 @@ def test_export_passes_the_analysis_validator(client: Any, helpers: Any, stimuli
     df = export_dataframe(db_url)
     tidy = load.load_responses(df)
     assert len(tidy) == len(df) - 1  # the video-failed row is dropped by analysis
+
+
+NASTY = 'line one, with a comma\nline "two" <b>bold</b> & \u00e9t\u00e9\r\nend'
+PREFLIGHT = {"clip_played": True, "viewport_width": 1280, "viewport_height": 720, "device": "desktop",
+             "pointer": "fine"}
+
+
+def _measured_participant(app: Any, client: Any, helpers: Any, stimuli_dir: Path) -> str:
+    """A participant who answered everything and filled both forms with awkward free text; the
+    schema-2 measurements other engineers' code will fill are written straight into the database."""
+    from study_app.models import Participant, Response, Trial
+
+    pid, _ = run_participant(client, helpers, stimuli_dir, seed=11)
+    with app.extensions["gesturelab"].db.writing() as s:
+        p = s.get(Participant, pid)
+        p.user_agent = 'Mozilla/5.0 (X11; "quoted", comma)'
+        p.demographics = {"age": 34, "gender": "non-binary, they/them", "handedness": "left",
+                          "native_language": "fr", "device": "laptop", "screen_width": 1440, "screen_height": 900}
+        p.questionnaire = {"difficulty": 4, "videos_ok": False, "strategy": NASTY, "comments": "<script>x</script>"}
+        p.preflight = PREFLIGHT
+        for k, t in enumerate(s.query(Trial).filter(Trial.participant_id == pid).order_by(Trial.index)):
+            t.duration_a_s, t.duration_b_s = 2.0 + k / 10, 2.5
+        for k, r in enumerate(s.query(Response).filter(Response.participant_id == pid)):
+            r.rt_shown_ms, r.visible_a, r.visible_b = 5000 + k, 1.0, 0.5 + k / 100
+    return pid
+
+
+def test_everything_measured_is_exported(client: Any, app: Any, helpers: Any, stimuli_dir: Path, db_url: str,
+                                         tmp_path: Path) -> None:
+    pid = _measured_participant(app, client, helpers, stimuli_dir)
+    other, _ = helpers.new_participant(client, "ext-empty")  # answered nothing: no trial rows
+    rows = export_rows(db_url)
+    assert {r["participant_id"] for r in rows} == {pid}
+    r0 = rows[0]
+    assert (r0["demo_age"], r0["demo_gender"], r0["demo_screen_width"]) == (34, "non-binary, they/them", 1440)
+    assert (r0["q_difficulty"], r0["q_videos_ok"], r0["q_strategy"]) == (4, 0, NASTY)
+    assert r0["preflight"] == PREFLIGHT and r0["user_agent"].startswith("Mozilla")
+    assert all(r["q_comments"] == "<script>x</script>" for r in rows)  # repeated on every row (tidy)
+    assert [r["rt_shown_ms"] for r in rows] == sorted(r["rt_shown_ms"] for r in rows)
+    assert all(r["duration_b_s"] == 2.5 and r["visible_a"] == 1.0 for r in rows)
+    assert isinstance(r0["seed"], int) and isinstance(r0["slot"], int)
+    # CSV: free text survives a round trip (commas, quotes, CR/LF, HTML), preflight is compact JSON
+    out = tmp_path / "r.csv"
+    res = CliRunner().invoke(export_cmd, ["--db", db_url, "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    back = list(csv.DictReader(io.StringIO(out.read_bytes().decode("utf-8"), newline="")))
+    assert len(back) == len(rows)
+    assert back[0]["q_strategy"] == NASTY and back[0]["user_agent"] == r0["user_agent"]
+    assert json.loads(back[0]["preflight"]) == PREFLIGHT and " " not in back[0]["preflight"]
+    assert back[0]["q_videos_ok"] == "0" and back[0]["demo_age"] == "34"
+    # JSON: preflight is an object
+    j = json.loads(CliRunner().invoke(export_cmd, ["--db", db_url, "-o", "-", "--format", "json"]).stdout)
+    assert j["rows"][0]["preflight"] == PREFLIGHT and j["rows"][0]["q_strategy"] == NASTY
+    # the analysis reads it, typed
+    from analysis.load import load_responses
+
+    df = load_responses(out)
+    assert df["rt_shown_ms"].dtype == float and df["rt_shown_ms"].tolist() == [r["rt_shown_ms"] for r in rows]
+    assert df["demo_age"].tolist() == [34.0] * len(df) and df["q_videos_ok"].tolist() == [0] * len(df)
+    assert df["q_strategy"].iloc[0] == NASTY.strip() and df["visible_b"].between(0, 1).all()
+    assert json.loads(df["preflight"].iloc[0]) == PREFLIGHT
+    del other
+
+
+def test_participant_table_lists_everyone(client: Any, app: Any, helpers: Any, stimuli_dir: Path, db_url: str,
+                                          tmp_path: Path) -> None:
+    pid = _measured_participant(app, client, helpers, stimuli_dir)
+    idle, _ = helpers.new_participant(client, "ext-idle")
+    rows = export_participants(db_url)
+    assert [r["participant_id"] for r in rows] == [pid, idle] and list(rows[0]) == list(PARTICIPANT_COLUMNS)
+    done, fresh = rows
+    assert done["status"] == "completed" and done["n_answered"] == done["n_trials"] > 0 and done["completed_at"]
+    assert done["q_strategy"] == NASTY and done["preflight"] == PREFLIGHT and done["demo_device"] == "laptop"
+    assert fresh["status"] == "active" and fresh["n_answered"] == 0 and fresh["n_trials"] > 0
+    assert fresh["demo_age"] is None and fresh["preflight"] is None and fresh["external_id"] == "ext-idle"
+    for flag in (["--participants"], ["--table", "participants"]):
+        out = tmp_path / f"p{len(flag)}.csv"
+        res = CliRunner().invoke(export_cmd, ["--db", db_url, "-o", str(out), *flag])
+        assert res.exit_code == 0 and "wrote 2 participant rows" in res.output, res.output
+        back = list(csv.DictReader(io.StringIO(out.read_bytes().decode("utf-8"), newline="")))
+        assert [b["participant_id"] for b in back] == [pid, idle]
+        assert back[0]["q_strategy"] == NASTY and back[1]["n_answered"] == "0" and back[1]["preflight"] == ""
+
+
+def test_cli_export_to_stdout(client: Any, helpers: Any, stimuli_dir: Path, db_url: str, tmp_path: Path) -> None:
+    run_participant(client, helpers, stimuli_dir, seed=2)
+    res = CliRunner().invoke(export_cmd, ["--db", db_url, "-o", "-"])
+    assert res.exit_code == 0, res.stderr
+    assert res.stdout == to_csv(export_rows(db_url))  # exactly the CSV, nothing else
+    assert "wrote" in res.stderr and "standard output" in res.stderr
+    assert not (tmp_path / "-").exists() and not Path("-").exists()
+    j = CliRunner().invoke(export_cmd, ["--db", db_url, "-o", "-", "--format", "json"])
+    assert json.loads(j.stdout)["columns"] == list(COLUMNS)
