@@ -26,10 +26,11 @@ from typing import Any
 import numpy as np
 
 from synthesis.animation import Animation
+from synthesis.errors import UnmatchedFunctionsError
 
 from .cache import STIMULI_VERSION, ClipCache, clip_key, file_sha256
 from .check import CheckReport, check_stimuli
-from .design import ClipSpec, Design, PairSpec, load_design
+from .design import ClipSpec, Design, DesignError, PairSpec, load_design
 from .executors import InlineExecutor, default_workers, make_executor
 from .manifest import write_manifest
 from .render import RenderSettings, frame_camera
@@ -184,6 +185,9 @@ def build_stimuli(design_path: str | Path, out_dir: str | Path, workers: int | N
     for spec in specs:
         try:
             raw[spec] = (synthesizer or synthesize_clip)(design, spec)
+        except UnmatchedFunctionsError as e:  # the design points at markup that cannot gesture
+            raise DesignError(f"base {spec.base!r}: utterance {e.source}: function name(s) "
+                              f"{', '.join(e.names)} match no lexicon gesture", design.path) from None
         except ValueError as e:
             raise RuntimeError(f"{design.path}: base {spec.base!r} at {spec.values()}: {e}") from e
     lead = int(round(design.lead_in_s * fps))

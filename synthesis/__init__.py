@@ -11,7 +11,7 @@ from .api import (
     synthesize_gesture,
     synthesize_utterance,
 )
-from .errors import SynthesisInputError
+from .errors import SynthesisInputError, UnmatchedFunctionsError
 from .expressivity import Expressivity
 from .lexicon import Lexicon, UnknownLexemeError, load_lexicon
 from .markup import parse_utterance
@@ -20,7 +20,7 @@ from .profiles import Profile, available_profiles, load_profile
 
 __all__ = [
     "Agent", "Animation", "Expressivity", "GesturePlan", "Lexicon", "Profile", "RealisedGesture",
-    "SynthesisInputError", "UnknownLexemeError", "available_profiles", "load_agent",
+    "SynthesisInputError", "UnknownLexemeError", "UnmatchedFunctionsError", "available_profiles", "load_agent",
     "load_lexicon", "load_profile", "parse_utterance", "plan_gesture", "plan_utterance",
     "rest_animation", "synthesize_gesture", "synthesize_utterance",
 ]

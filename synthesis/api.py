@@ -69,11 +69,13 @@ def plan_utterance(path_or_xml: str | Path | Utterance, agent: Agent | str | Pat
                    expressivity: Mapping[str, float] | None = None,
                    profile: str | Path | Profile | None = "paper-2005",
                    lexicon: Lexicon | str | Path | None = None,
-                   conflicts: str = "error") -> GesturePlan:
+                   conflicts: str = "error", allow_empty: bool = False) -> GesturePlan:
     """Plan the gestures of an APML-like utterance (a file path or an XML string).
 
     Expressivity layers, later wins: agent defaults < values on <utterance> < ``expressivity`` <
-    values on a function tag (local, as the paper's tag-level expressivity).
+    values on a function tag (local, as the paper's tag-level expressivity). Function tags none of
+    which matches the lexicon raise :class:`UnmatchedFunctionsError` unless ``allow_empty``
+    (see :func:`synthesis.planner.plan_tags` for when exactly).
     """
     ag = resolve_agent(agent)
     prof = _profile(profile, ag)
@@ -82,7 +84,7 @@ def plan_utterance(path_or_xml: str | Path | Utterance, agent: Agent | str | Pat
     turn = _expressivity(ag, u.expressivity, expressivity)
     meta = {"profile": prof.name, "expressivity": turn.as_dict(), "source": u.source,
             "agent": ag.name, "words": [(w.text, w.start, w.end) for w in u.words]}
-    return plan_tags(u, lex, turn, prof, ag, conflicts, meta)
+    return plan_tags(u, lex, turn, prof, ag, conflicts, meta, allow_empty)
 
 
 def animate_plan(plan: GesturePlan, profile: Profile | str | Path = "paper-2005",
@@ -118,9 +120,12 @@ def synthesize_utterance(path_or_xml: str | Path | Utterance,
                          profile: str | Path | Profile | None = "paper-2005",
                          fps: float = DEFAULT_FPS,
                          lexicon: Lexicon | str | Path | None = None,
-                         conflicts: str = "error") -> Animation:
-    """The gestures of an utterance as an Animation (covers the speech and all gestures)."""
+                         conflicts: str = "error", allow_empty: bool = False) -> Animation:
+    """The gestures of an utterance as an Animation (covers the speech and all gestures).
+
+    Raises :class:`UnmatchedFunctionsError` as :func:`plan_utterance` does, unless ``allow_empty``.
+    """
     ag = resolve_agent(agent)
     prof = _profile(profile, ag)
-    plan = plan_utterance(path_or_xml, ag, expressivity, prof, lexicon, conflicts)
+    plan = plan_utterance(path_or_xml, ag, expressivity, prof, lexicon, conflicts, allow_empty)
     return animate_plan(plan, prof, fps)

@@ -19,13 +19,22 @@ import click
 T = TypeVar("T")
 
 
+class EmptyAnimationError(click.ClickException):
+    """An utterance whose function tags match no lexicon gesture: exit code 2 (bad input)."""
+
+    exit_code = 2
+
+
 @contextmanager
 def _user_errors() -> Iterator[None]:
     """Turn input errors into one-line CLI errors."""
+    from .errors import UnmatchedFunctionsError
     from .lexicon import UnknownLexemeError
 
     try:
         yield
+    except UnmatchedFunctionsError as exc:
+        raise EmptyAnimationError(str(exc).replace("allow_empty / --allow-empty", "--allow-empty")) from None
     except UnknownLexemeError as exc:
         raise click.ClickException(str(exc)) from None
     except (ValueError, OSError) as exc:  # SynthesisInputError is a ValueError
@@ -67,13 +76,13 @@ def _is_utterance(target: str) -> bool:
 
 
 def _synthesise(target: str, agent: str | None, settings: dict[str, float], profile: str,
-                fps: float, lexicon: str | None, drop: bool) -> Any:
+                fps: float, lexicon: str | None, drop: bool, allow_empty: bool = False) -> Any:
     from .api import synthesize_gesture, synthesize_utterance
 
     if _is_utterance(target):
         return synthesize_utterance(target, agent=agent, expressivity=settings, profile=profile,
                                     fps=fps, lexicon=lexicon,
-                                    conflicts="drop" if drop else "error")
+                                    conflicts="drop" if drop else "error", allow_empty=allow_empty)
     return synthesize_gesture(target, expressivity=settings, profile=profile, agent=agent,
                               fps=fps, lexicon=lexicon)
 
@@ -133,8 +142,11 @@ def lexicon(check: str | None, as_json: bool) -> None:
               help="Output file; its suffix (.bvh .glb .bap .json) picks the format.")
 @click.option("--format", "fmt", type=click.Choice(["bvh", "gltf", "bap", "json"]), default=None,
               help="Output format [default: from the -o suffix].")
+@click.option("--allow-empty", is_flag=True,
+              help="Write the animation (rest pose) with a warning when no function tag of the utterance "
+                   "matches a lexicon gesture, instead of failing with exit code 2.")
 @_common
-def synth(target: str, output: str, fmt: str | None, agent: str | None, preset: str | None,
+def synth(target: str, output: str, fmt: str | None, allow_empty: bool, agent: str | None, preset: str | None,
           settings: tuple[str, ...], profile: str | None, fps: float,
           lexicon_path: str | None, drop_conflicts: bool) -> None:
     """Synthesise TARGET (a lexeme name or an utterance .xml) to BVH, glTF, BAP or JSON."""
@@ -149,7 +161,12 @@ def synth(target: str, output: str, fmt: str | None, agent: str | None, preset: 
                 f"cannot tell the format from {output!r}; use a suffix among "
                 f"{', '.join(FORMATS.values())} or --format", param_hint="-o")
     anim = _call(_synthesise, target, agent, values, profile or "", fps, lexicon_path,
-                 drop_conflicts)
+                 drop_conflicts, allow_empty)
+    unmatched = list(anim.meta.get("unmatched_tags") or [])
+    if unmatched:
+        what = "no gesture in the animation" if not anim.gestures else "the other tags were gestured"
+        click.echo(f"warning: {target}: function tag(s) matching no lexicon gesture: {', '.join(unmatched)} "
+                   f"({what})", err=True)
     path = _call(write_animation, anim, output, fmt)
     g = len(anim.gestures)
     click.echo(f"wrote {path} ({fmt}, {anim.n_frames} frames, {anim.duration:.2f} s, "

@@ -30,6 +30,21 @@ class SynthesisInputError(ValueError):
         return f"{where}: {self.cause}" if where else self.cause
 
 
+class UnmatchedFunctionsError(SynthesisInputError):
+    """An utterance with function tags none of which names a lexicon gesture.
+
+    Planned, it would be an empty animation (the rest pose for the whole speech): almost always a
+    typo in the markup or the wrong lexicon, so it is an error unless ``allow_empty`` is asked for.
+    ``names`` are the unmatched tags as ``id:function``; ``source`` is the utterance file.
+    """
+
+    def __init__(self, source: str, names: list[str], line: int | None = None) -> None:
+        self.source, self.names = source, list(names)
+        super().__init__(f"no function tag matches a lexicon gesture (unmatched: {', '.join(self.names)}); "
+                         "the animation would have no gesture. Check the names against `gesturelab lexicon` "
+                         "(or pass allow_empty / --allow-empty)", source, line)
+
+
 _HEADER = re.compile(r"^\s*(\[\[?)\s*([^\]]+?)\s*(\]\]?)\s*(#.*)?$")
 _KEY = re.compile(r"""^\s*((?:[A-Za-z0-9_\-]+|"[^"]*"|'[^']*')(?:\s*\.\s*(?:[A-Za-z0-9_\-]+|"[^"]*"|'[^']*'))*)\s*=""")
 

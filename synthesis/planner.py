@@ -33,7 +33,7 @@ from typing import Any
 
 from .agents import Agent
 from .animation import RealisedGesture
-from .errors import SynthesisInputError
+from .errors import SynthesisInputError, UnmatchedFunctionsError
 from .expressivity import Expressivity
 from .fitts import distance_cm, segment_duration, speed_step
 from .lexicon import ArmPose, Gesture, Lexicon
@@ -645,8 +645,17 @@ def plan_single(g: Gesture, e: Expressivity, profile: Profile, agent: Agent,
 
 
 def plan_tags(u: Utterance, lexicon: Lexicon, turn: Expressivity, profile: Profile, agent: Agent,
-              conflicts: str = "error", meta: dict[str, Any] | None = None) -> GesturePlan:
-    """Plan every tag of an utterance that passes the OAC filter and has a lexicon gesture."""
+              conflicts: str = "error", meta: dict[str, Any] | None = None,
+              allow_empty: bool = False) -> GesturePlan:
+    """Plan every tag of an utterance that passes the OAC filter and has a lexicon gesture.
+
+    Raises :class:`UnmatchedFunctionsError` when the utterance has function tags, none of them
+    (filtered or not) matches the lexicon, and some passed the OAC filter: the plan would be empty
+    for a reason that is not the expressivity. Not raised for an utterance without tags (speech
+    only is legitimate), nor when the OAC filter removed every tag (the rest clip of a low oac), nor
+    with ``allow_empty``; tags that match nothing beside matching ones are only listed in
+    ``meta["unmatched_tags"]``.
+    """
     pl = Planner(profile, agent, conflicts, u.source)
     anchor_fraction = profile.timing.anchor_fraction
 
@@ -658,12 +667,14 @@ def plan_tags(u: Utterance, lexicon: Lexicon, turn: Expressivity, profile: Profi
     filtered: list[str] = []
     unmatched: list[str] = []
     instances: list[Instance] = []
+    any_match = False
     for tag in u.functions:
+        g = lexicon.match(tag.name)
+        any_match = any_match or g is not None
         oac = tag.expressivity.get("oac", turn.oac)
         if not oac_passes(tag.activation, oac, profile.activation.strict):
             filtered.append(tag.id)
             continue
-        g = lexicon.match(tag.name)
         if g is None:
             unmatched.append(f"{tag.id}:{tag.name}")
             continue
@@ -674,6 +685,9 @@ def plan_tags(u: Utterance, lexicon: Lexicon, turn: Expressivity, profile: Profi
         c0, c1 = (clause.start, clause.end) if clause else (u.words[0].start, u.duration)
         horizon = c0 + horizon_length(e.rep, c1 - c0, profile.repetition.horizon_x)
         instances.append(Instance(g, anchor, e, (), horizon, tag))
+    if unmatched and not any_match and not allow_empty:
+        names = [f"{t.id}:{t.name}" for t in u.functions]
+        raise UnmatchedFunctionsError(u.source, names, u.functions[0].line)
     # Accents a gesture may repeat on: those before the next gesture's anchor (that one takes over).
     instances.sort(key=lambda i: (i.anchor, i.tag.line if i.tag else 0))
     for n, inst in enumerate(instances):

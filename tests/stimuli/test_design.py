@@ -128,3 +128,32 @@ def test_cli_check_of_a_folder_without_manifest_exits_2(tmp_path: Path) -> None:
     res = CliRunner().invoke(stimuli, ["check", str(tmp_path)])
     assert res.exit_code == 2 and "manifest.json:1: invalid JSON" in res.output
     assert (tmp_path / "manifest.json").read_text() == '{"clips": [], "pairs": [}'  # untouched
+
+
+def test_build_with_an_utterance_matching_no_gesture_is_a_design_error(tmp_path: Path) -> None:
+    """Found while synthesising, before any rendering: names the design, the base, the markup file
+    and the unmatched function names (not a silent stimulus set of rest clips)."""
+    from click.testing import CliRunner
+
+    from stimuli.build import build_stimuli
+    from stimuli.cli import stimuli
+
+    xml = tmp_path / "typo.xml"
+    xml.write_text("<utterance><function name='greting'><w start='0.2' end='0.6'>hi</w></function></utterance>")
+    design = write_design(tmp_path / "d.toml", f"""
+        name = "t"
+        seed = 1
+        dimensions = ["spc"]
+        magnitudes = [1.0]
+
+        [[bases]]
+        id = "u"
+        utterance = "{xml}"
+        """)
+    with pytest.raises(DesignError) as exc:
+        build_stimuli(design, tmp_path / "out", progress=False)
+    msg = str(exc.value)
+    assert msg.startswith(f"{design}: base 'u': utterance {xml}: ") and "f1:greting" in msg
+    res = CliRunner().invoke(stimuli, ["build", str(design), "-o", str(tmp_path / "out2")])
+    assert res.exit_code == 2 and "f1:greting match no lexicon gesture" in res.output
+    assert "Traceback" not in res.output and not (tmp_path / "out2" / "manifest.json").exists()

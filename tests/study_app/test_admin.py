@@ -209,3 +209,128 @@ def test_mark_returned_frees_the_slot(make_app: Any, db_url: str, helpers: Any) 
     assert c.post("/api/v1/participants", json={"consent": True}).status_code == 201  # the place is free
     rows = [r for r in c.get("/admin/status.json").get_json()["flags"] if r["participant_id"] == pid]
     assert rows[0]["status"] == "returned"
+
+
+def _login_from(c: Any, password: str, **environ: str) -> Any:
+    """A login attempt from a given client address (REMOTE_ADDR) and/or X-Forwarded-For."""
+    headers = {"X-Forwarded-For": environ.pop("xff")} if "xff" in environ else {}
+    return c.post("/admin/login", data={"username": "admin", "password": password, "csrf_token": csrf(c)},
+                  headers=headers, environ_base=environ)
+
+
+def test_login_limit_is_per_account_and_address(app: Any, db_url: str) -> None:
+    """An attacker who exhausts the limit from their address does not lock the admin out elsewhere."""
+    set_pw(db_url)
+    attacker, admin = app.test_client(), app.test_client()
+    assert [_login_from(attacker, f"guess {i}", REMOTE_ADDR="203.0.113.9").status_code for i in range(5)] == [401] * 5
+    assert _login_from(attacker, PASSWORD, REMOTE_ADDR="203.0.113.9").status_code == 429
+    assert _login_from(admin, PASSWORD, REMOTE_ADDR="198.51.100.7").status_code == 302
+    # without a trusted proxy, X-Forwarded-For is ignored: a forged header does not reset the count
+    assert _login_from(attacker, PASSWORD, REMOTE_ADDR="203.0.113.9", xff="192.0.2.1").status_code == 429
+
+
+def _proxied_app(stimuli_dir: Path, db_url: str, helpers: Any, **server: Any) -> Any:
+    from study_app import create_app
+
+    cfg = helpers.study_config()
+    if server:
+        cfg["server"] = server
+    return create_app(cfg, stimuli_dir=stimuli_dir, db_url=db_url, testing=True)
+
+
+def test_trusted_proxy_keys_the_limit_on_the_forwarded_client(stimuli_dir: Path, db_url: str, helpers: Any,
+                                                              monkeypatch: pytest.MonkeyPatch) -> None:
+    """Behind one trusted proxy every request comes from the proxy's address; the client it forwards
+    is the limiter's key, so one client's failures do not block the others."""
+    proxy = {"REMOTE_ADDR": "10.0.0.2"}
+    untrusted = _proxied_app(stimuli_dir, db_url, helpers)
+    try:
+        set_pw(db_url)
+        c = untrusted.test_client()
+        for i in range(5):
+            _login_from(c, f"guess {i}", xff="203.0.113.9", **proxy)
+        # default 0: X-Forwarded-For not trusted, so everyone behind the proxy is one key
+        assert _login_from(c, PASSWORD, xff="198.51.100.7", **proxy).status_code == 429
+    finally:
+        untrusted.extensions["gesturelab"].db.dispose()
+    trusted = _proxied_app(stimuli_dir, db_url, helpers, trusted_proxies=1)
+    try:
+        c = trusted.test_client()
+        for i in range(5):
+            assert _login_from(c, f"guess {i}", xff="203.0.113.9", **proxy).status_code == 401
+        assert _login_from(c, PASSWORD, xff="203.0.113.9", **proxy).status_code == 429
+        assert _login_from(c, PASSWORD, xff="198.51.100.7", **proxy).status_code == 302
+        # one proxy trusted: a client-forged first hop does not help the attacker
+        assert _login_from(c, PASSWORD, xff="192.0.2.1, 203.0.113.9", **proxy).status_code == 429
+    finally:
+        trusted.extensions["gesturelab"].db.dispose()
+    monkeypatch.setenv("GESTURELAB_TRUSTED_PROXIES", "1")
+    by_env = _proxied_app(stimuli_dir, db_url, helpers)
+    try:
+        c = by_env.test_client()
+        for i in range(5):
+            _login_from(c, f"guess {i}", xff="203.0.113.9", **proxy)
+        assert _login_from(c, PASSWORD, xff="198.51.100.7", **proxy).status_code == 302
+    finally:
+        by_env.extensions["gesturelab"].db.dispose()
+    from study_app import ConfigError
+
+    monkeypatch.setenv("GESTURELAB_TRUSTED_PROXIES", "yes")
+    with pytest.raises(ConfigError, match="GESTURELAB_TRUSTED_PROXIES='yes'"):
+        _proxied_app(stimuli_dir, db_url, helpers)
+    monkeypatch.delenv("GESTURELAB_TRUSTED_PROXIES")
+    with pytest.raises(ConfigError, match="server.trusted_proxies"):
+        _proxied_app(stimuli_dir, db_url, helpers, trusted_proxies=-1)
+
+
+def test_participant_page(app: Any, db_url: str, helpers: Any, tmp_path: Path) -> None:
+    """The run of one participant, escaped (free text is typed by participants), flags from the analysis."""
+    from study_app.models import Participant, Response
+
+    set_pw(db_url)
+    c = app.test_client()
+    pid, h = helpers.new_participant(c, "ext-<i>x</i>")
+    while True:
+        d = c.get(f"/api/v1/participants/{pid}/next", headers=h).get_json()
+        if d["done"]:
+            break
+        t = d["trial"]  # always "no difference", fast: a speeder who fails attention
+        c.post(f"/api/v1/trials/{t['trial_id']}/response", json={"dimension": None, "direction": None,
+                                                                   "rt_ms": 150}, headers=h)
+    assert c.post(f"/api/v1/participants/{pid}/questionnaire", headers=h,
+                  json={"difficulty": 2, "comments": '<script>alert("x")</script> & <b>bold</b>'}).status_code == 200
+    assert c.post(f"/api/v1/participants/{pid}/demographics", headers=h,
+                  json={"age": 40, "gender": "<img src=x onerror=alert(1)>"}).status_code == 200
+    with app.extensions["gesturelab"].db.writing() as s:
+        s.get(Participant, pid).preflight = {"clip_played": True, "device": "<svg/onload=alert(1)>",
+                                             "viewport_width": 1024}
+        s.get(Participant, pid).user_agent = "UA <u>underlined</u>"
+        first = s.query(Response).filter(Response.participant_id == pid).first()
+        first.rt_shown_ms, first.visible_a, first.visible_b = 4321, 0.75, 0.25
+    idle, _ = helpers.new_participant(c)
+    assert c.get(f"/admin/participants/{pid}").status_code == 302  # login first
+    login(c)
+    page = c.get(f"/admin/participants/{pid}")
+    assert page.status_code == 200
+    html = page.get_data(as_text=True)
+    for raw in ("<script>alert", "<b>bold", "<img src=x", "<svg/onload", "<u>underlined", "<i>x</i>"):
+        assert raw not in html, raw
+    assert "&lt;script&gt;alert(&#34;x&#34;)&lt;/script&gt; &amp; &lt;b&gt;bold&lt;/b&gt;" in html
+    assert "&lt;img src=x onerror=alert(1)&gt;" in html and "UA &lt;u&gt;underlined&lt;/u&gt;" in html
+    assert "&lt;svg/onload=alert(1)&gt;" in html and "viewport_width" in html
+    assert "Excluded by the study" in html and "speeder" in html and "attention" in html
+    assert ">4321<" in html and ">0.75<" in html and ">0.25<" in html and "completed" in html
+    assert html.count("<tr><td>") >= 12  # one row per trial
+    # the dashboard links each participant row to its page, and the idle participant's page works
+    assert f'href="/admin/participants/{pid}"' in c.get("/admin/").get_data(as_text=True)
+    idle_page = c.get(f"/admin/participants/{idle}").get_data(as_text=True)
+    assert "No answered trial yet" in idle_page and "not answered" in idle_page
+    assert c.get("/admin/participants/nobody").status_code == 404
+    # the second download is the CLI's participant table, byte for byte
+    for fmt in ("csv", "json"):
+        dl = c.get(f"/admin/participants.{fmt}")
+        assert dl.status_code == 200 and "participants." + fmt in dl.headers["Content-Disposition"]
+        out = tmp_path / f"p.{fmt}"
+        assert CliRunner().invoke(export_cmd, ["--db", db_url, "-o", str(out), "--participants"]).exit_code == 0
+        assert dl.data == out.read_bytes()
+    assert b"participants.csv" in c.get("/admin/").data

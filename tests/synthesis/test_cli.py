@@ -95,6 +95,20 @@ def test_bad_markup_names_line_and_writes_nothing(tmp_path: Path) -> None:
     assert not out.exists()
 
 
+def test_utterance_without_a_matching_gesture_fails_or_warns(tmp_path: Path) -> None:
+    xml = tmp_path / "typo.xml"
+    xml.write_text("<utterance>\n<function name='emphasiss'>hop</function></utterance>")
+    out = tmp_path / "out.json"
+    r = CliRunner().invoke(main, ["synth", str(xml), "-o", str(out)])
+    assert r.exit_code == 2 and not out.exists()
+    assert r.stderr.count("\n") == 1 and "Traceback" not in r.output
+    assert f"{xml}:2: no function tag matches a lexicon gesture (unmatched: f1:emphasiss)" in r.stderr
+    assert "--allow-empty" in r.stderr
+    r = CliRunner().invoke(main, ["synth", str(xml), "-o", str(out), "--allow-empty"])
+    assert r.exit_code == 0 and out.exists() and read_json(out).gestures == ()
+    assert "warning:" in r.stderr and "f1:emphasiss" in r.stderr and "wrote" in r.stdout
+
+
 def test_impossible_timing_fails_or_drops(tmp_path: Path) -> None:
     xml = tmp_path / "clash.xml"
     xml.write_text("<utterance>\n<function name='size:big'><w start='1.0' end='1.3'>big</w>"

@@ -137,9 +137,32 @@ def test_oac_filters_tags() -> None:
     assert_valid(plan)
 
 
-def test_unmatched_function_is_reported_not_gestured() -> None:
-    plan = plan_utterance("<utterance><function name='juggling'>hop</function></utterance>")
-    assert plan.gestures == () and plan.meta["unmatched_tags"] == ["f1:juggling"]
+def test_utterance_matching_no_gesture_is_an_error(tmp_path: Path) -> None:
+    from synthesis import UnmatchedFunctionsError
+
+    xml = tmp_path / "typo.xml"
+    xml.write_text("<utterance>\n<function name='juggling'>hop</function>\n"
+                   "<function name='greting'>hi</function></utterance>")
+    with pytest.raises(UnmatchedFunctionsError) as exc:
+        plan_utterance(xml)
+    assert exc.value.names == ["f1:juggling", "f2:greting"] and exc.value.source == str(xml)
+    assert str(exc.value).startswith(f"{xml}:2: ") and "juggling" in str(exc.value)
+    # asked for: the empty plan, with the names in meta
+    plan = plan_utterance(xml, allow_empty=True)
+    assert plan.gestures == () and plan.meta["unmatched_tags"] == ["f1:juggling", "f2:greting"]
+
+
+def test_empty_plans_that_are_not_errors() -> None:
+    # no tag at all: speech only
+    assert plan_utterance("<utterance><w start='0' end='0.5'>hello</w></utterance>").gestures == ()
+    # the OAC filter removed every tag (a legitimate rest clip), even an unmatched one
+    plan = plan_utterance("<utterance><function name='juggling' activation='0.3'>hop</function></utterance>",
+                          expressivity={"oac": 0.0})
+    assert plan.gestures == () and plan.meta["filtered_tags"] == ["f1"]
+    # one tag matches: the other is only reported
+    plan = plan_utterance("<utterance><function name='juggling'>hop</function> "
+                          "<function name='emphasis'>now</function></utterance>")
+    assert len(plan.gestures) == 1 and plan.meta["unmatched_tags"] == ["f1:juggling"]
 
 
 def _two_tags(gap_word: float) -> str:
