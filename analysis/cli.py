@@ -18,6 +18,9 @@ import pandas as pd
 
 from .scoring import DIMENSIONS
 
+NO_PARTICIPANT_EXIT = 3
+"""`analyze` exit code when every participant was excluded (the report saying so is written)."""
+
 
 class DefaultGroup(click.Group):
     """A group that runs ``default_command`` when the first argument names no subcommand."""
@@ -66,10 +69,13 @@ def build_analyze_command(url_loader: Callable[[str], pd.DataFrame] | None = Non
                   help="Fit the Bayesian mixed model (default: only up to 10000 test trials).")
     def run(source: str, out_dir: Path, config: Path | None, chance: float | None, bootstrap: int,
             seed: int, mixed: bool | None) -> None:
-        """Analyse SOURCE (an export CSV, or a study database URL) into the report folder OUT."""
+        """Analyse SOURCE (an export CSV, or a study database URL) into the report folder OUT.
+
+        Exit code 3 when every participant was excluded: the report then says so and why.
+        """
         from .exclude import ExclusionRulesError
         from .load import ResponseDataError
-        from .report import AnalysisError, analyze
+        from .report import AnalysisError, NoParticipantLeftError, analyze
 
         data: str | pd.DataFrame = source
         if "://" in source:
@@ -86,6 +92,10 @@ def build_analyze_command(url_loader: Callable[[str], pd.DataFrame] | None = Non
             raise click.ClickException(f"{config}: study config not found")
         try:
             result = analyze(data, out_dir, config=config, chance=chance, bootstrap=bootstrap, seed=seed, mixed=mixed)
+        except NoParticipantLeftError as exc:
+            # the report is written and says so; a distinct exit code lets scripts stop here
+            click.echo(f"{exc}\nreport: {Path(out_dir) / 'report.html'}", err=True)
+            raise SystemExit(NO_PARTICIPANT_EXIT) from None
         except (ResponseDataError, ExclusionRulesError, AnalysisError) as exc:
             raise click.ClickException(str(exc)) from None
         except OSError as exc:

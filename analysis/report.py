@@ -52,6 +52,53 @@ class AnalysisError(ValueError):
     """The data cannot give a report (e.g. no test trial left after exclusions)."""
 
 
+class NoParticipantLeftError(AnalysisError):
+    """Every participant was excluded. With an ``out_dir``, ``analyze`` has still written a report
+    saying so and why (``paths``), because "nobody passed the rules" is a result a study must see."""
+
+    def __init__(self, message: str, paths: dict[str, Path] | None = None) -> None:
+        super().__init__(message)
+        self.paths = paths or {}
+
+
+def write_nobody_left(out_dir: str | Path, source: str, raw: pd.DataFrame, excl: ExclusionResult,
+                      config: dict[str, object] | None, versions: dict[str, str]) -> dict[str, Path]:
+    """report.html/.md, summary.json, exclusions.csv and participants.csv when nobody remained."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    total = int(raw["participant_id"].nunique())
+    reasons = {str(k): int(v) for k, v in excl.log["reason"].value_counts().items()}
+    why = ", ".join(f"{k}: {v}" for k, v in reasons.items()) or "no reason logged"
+    headline = (f"No participant remained after exclusions: all {total} participant(s) were excluded "
+                f"(participants per reason: {why}). No recognition rate, model or figure was computed.")
+    paths = {"exclusions": out / "exclusions.csv", "participants": out / "participants.csv"}
+    excl.log.to_csv(paths["exclusions"], index=False)
+    excl.participants.reset_index().to_csv(paths["participants"], index=False)
+    rules = excl.rules.as_dict()
+    blocks: list[tuple] = [
+        ("h2", "No participant remained"), ("p", headline),
+        ("h2", "Exclusions"), ("p", "Rules: " + ", ".join(f"{k} = {v}" for k, v in rules.items()) + "."),
+        ("table", excl.log if len(excl.log) else pd.DataFrame({"note": ["nobody excluded"]})),
+        ("h3", "Per participant"), ("table", excl.participants.reset_index()),
+        ("h2", "Software and study config"),
+        ("table", pd.DataFrame({"item": list(versions), "version": list(versions.values())}))]
+    if config:
+        blocks.append(("table", pd.DataFrame({"item": list(config), "value": [str(v) for v in config.values()]})))
+    meta = {"title": "gesturelab recognition report", "source": source,
+            "generated": datetime.now(UTC).isoformat(timespec="seconds")}
+    paths["report_html"] = out / "report.html"
+    paths["report_html"].write_text(render_html(blocks, meta), encoding="utf-8")
+    paths["report_md"] = out / "report.md"
+    paths["report_md"].write_text(render_markdown(blocks, meta, out), encoding="utf-8")
+    summary = {"source": source, "generated": meta["generated"], "software": versions, "study_config": config,
+               "exclusion_rules": rules, "no_participant_remained": True, "note": headline,
+               "participants": {"total": total, "excluded": len(excl.excluded_ids), "kept": 0},
+               "exclusion_reasons": reasons, "exclusions": excl.log.to_dict("records")}
+    paths["summary"] = out / "summary.json"
+    paths["summary"].write_text(json.dumps(_jsonable(summary), indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    return paths
+
+
 def software_versions() -> dict[str, str]:
     """Exact versions of the interpreter and the libraries the numbers depend on."""
     out = {"python": platform.python_version()}
@@ -415,6 +462,12 @@ def analyze(
     lap("exclusions")
     data = excl.kept
     tests = data[(data["kind"] == "test") & (data["true_dimension"] != "")]
+    n_total = raw["participant_id"].nunique()
+    if tests.empty and n_total and len(excl.excluded_ids) == n_total:
+        paths = (write_nobody_left(out_dir, name, raw, excl, cfg, software_versions())
+                 if out_dir is not None else None)
+        raise NoParticipantLeftError(f"{name}: no participant remained after exclusions (all {n_total} excluded; "
+                                     "see exclusions.csv), so no test trial left to analyse", paths)
     if tests.empty:
         raise AnalysisError(f"{name}: no test trial left to analyse ({len(excl.excluded_ids)} of "
                             f"{raw['participant_id'].nunique()} participants excluded)")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pandas as pd
 import pytest
 from analysis_handmade import attention, catch, frame, row
 
@@ -123,3 +124,65 @@ def test_an_empty_export_gives_empty_results():
     res = apply_exclusions(empty, ExclusionRules())
     assert res.excluded_ids == () and len(res.kept) == 0 and list(res.log.columns) == ["participant_id", "reason", "detail"]
     assert len(recognition_table(res.kept)) == 0
+
+
+def frame2(rows: list[dict]) -> pd.DataFrame:
+    """Like ``frame``, with the schema-2 timing columns."""
+    extra = ["rt_shown_ms", "duration_a_s", "duration_b_s"]
+    return pd.DataFrame(rows, columns=[*frame([]).columns, *extra])
+
+
+def _decided_while_watching(pid: str, n_test: int = 24, fast: int = 23) -> list[dict]:
+    """The reviewer's case: a 4 s pair, answered 800 ms after playback ended on 23 of 24 trials
+    (decided while watching), i.e. 4.8 s after the trial was shown."""
+    rows = [row(participant_id=pid, rt_ms=800 if i < fast else 2500,
+                rt_shown_ms=4800 if i < fast else 6500, duration_a_s=2.0, duration_b_s=2.0)
+            for i in range(n_test)]
+    return rows + [catch(pid) for _ in range(2)] + [attention(pid, "spc", 1)]
+
+
+def test_rt_origin_picks_the_column_of_the_speeder_rule():
+    df = frame2(_decided_while_watching("attentive")
+               + [row(participant_id="clicker", rt_ms=100, rt_shown_ms=300) for _ in range(8)]
+               + [catch("clicker"), attention("clicker", "spc", 1)])
+    # 850 ms from playback end: the attentive person's 800 ms answers count as speeding
+    end = participant_flags(df, ExclusionRules(rt_floor_ms=850))
+    assert end.loc["attentive", "speeder_trials"] == 23 and end.loc["attentive", "excluded"]
+    # the same floor from the trial being shown: nobody who watched a 4 s pair is that fast
+    shown = ExclusionRules(rt_floor_ms=850, rt_origin="trial_shown")
+    f = participant_flags(df, shown)
+    assert f.loc["attentive", "speeder_trials"] == 0 and not f.loc["attentive", "excluded"]
+    assert f.loc["clicker", "speeder_fraction"] == 1.0 and f.loc["clicker", "reasons"] == "speeder"
+    res = apply_exclusions(df, shown)
+    assert res.excluded_ids == ("clicker",) and res.kept["speeder"].sum() == 0
+    assert "from trial shown" in res.log["detail"].iloc[0]
+    # the recommended default of the docs: a low floor from playback end keeps the attentive person
+    low = participant_flags(df, ExclusionRules(rt_floor_ms=300))
+    assert not low.loc["attentive", "excluded"] and low.loc["clicker", "excluded"]
+
+
+def test_rt_origin_falls_back_loudly_without_rt_shown_ms():
+    from analysis.exclude import RtOriginFallbackWarning
+
+    old = frame(participant("speeder", fast=3))  # an export from before schema version 2
+    old = old.drop(columns=[c for c in ("rt_shown_ms",) if c in old.columns])
+    rules = ExclusionRules(rt_origin="trial_shown")
+    with pytest.warns(RtOriginFallbackWarning, match="rt_shown_ms .* 8 of 8 test trials"):
+        f = participant_flags(old, rules)
+    assert f.loc["speeder", "speeder_trials"] == 3  # rt_ms used instead
+    mixed = frame2([row(participant_id="p", rt_ms=500, rt_shown_ms=5000 if i else None) for i in range(4)])
+    with pytest.warns(RtOriginFallbackWarning, match="1 of 4"):
+        assert participant_flags(mixed, rules).loc["p", "speeder_trials"] == 1
+
+
+def test_rt_origin_is_validated(tmp_path):
+    assert ExclusionRules.from_mapping({"rt_origin": "trial_shown"}).rt_origin == "trial_shown"
+    assert ExclusionRules().rt_origin == "playback_end"
+    with pytest.raises(ExclusionRulesError, match="rt_origin must be one of playback_end, trial_shown .*'shown'"):
+        ExclusionRules.from_mapping({"rt_origin": "shown"})
+    with pytest.raises(ExclusionRulesError, match="rt_origin"):
+        ExclusionRules(rt_origin="answer_enabled")
+    p = tmp_path / "s.toml"
+    p.write_text('[exclusions]\nrt_origin = 3\n')
+    with pytest.raises(ExclusionRulesError, match="rt_origin must be one of"):
+        ExclusionRules.from_study_config(p)

@@ -164,3 +164,38 @@ def test_csv_parsed_with_pandas_defaults_loads_like_the_file(tmp_path):
     parsed = pd.read_csv(p, dtype={"external_id": "string", "participant_id": "string", "trial_id": "string",
                                    "pair_id": "string"})
     pd.testing.assert_frame_equal(load_responses(parsed), load_responses(p))
+
+
+def _v2(tmp_path, **cells):
+    """The simulated export with the schema-2 columns, some cells overridden (column -> {row: value})."""
+    df = simulate_responses(n_participants=2, n_test_trials=6, seed=4)
+    df["rt_shown_ms"] = df["rt_ms"] + 4000
+    df["visible_a"], df["visible_b"] = 1.0, 0.5
+    df["q_videos_ok"], df["demo_age"], df["q_comments"] = 1, 30, 'he said "no", then\nleft'
+    df["preflight"] = '{"clip_played":true,"viewport_width":800}'
+    for col, changes in cells.items():
+        df[col] = df[col].astype(object)
+        for i, v in changes.items():
+            df.loc[i, col] = v
+    return write(tmp_path, df)
+
+
+def test_schema_2_columns_are_typed_and_optional(tmp_path):
+    df = load_responses(_v2(tmp_path))
+    assert df["rt_shown_ms"].dtype == float and df["visible_b"].eq(0.5).all()
+    assert str(df["q_videos_ok"].dtype) == "Int64" and df["demo_age"].eq(30).all()
+    assert df["q_comments"].iloc[0] == 'he said "no", then\nleft'
+    old = load_responses(write(tmp_path, simulate_responses(n_participants=2, n_test_trials=6, seed=4), "old.csv"))
+    assert old["rt_shown_ms"].isna().all() and (old["user_agent"] == "").all() and old["q_videos_ok"].isna().all()
+
+
+@pytest.mark.parametrize(("cells", "message"), [
+    ({"visible_a": {2: 1.5}}, "column 'visible_a', line 4: must be <= 1"),
+    ({"rt_shown_ms": {0: "soon"}}, "column 'rt_shown_ms', line 2: must be a number"),
+    ({"q_videos_ok": {1: "maybe"}}, "column 'q_videos_ok', line 3: a boolean must be 0 or 1"),
+    ({"demo_age": {3: 30.5}}, "column 'demo_age', line 5: must be an integer"),
+    ({"preflight": {0: "[1, 2]"}}, "column 'preflight', line 2: must be empty or a JSON object"),
+])
+def test_malformed_schema_2_cells_are_named(tmp_path, cells, message):
+    with pytest.raises(ResponseDataError, match=message.replace("(", r"\(")):
+        load_responses(_v2(tmp_path, **cells))

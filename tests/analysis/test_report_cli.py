@@ -235,3 +235,30 @@ def test_degenerate_data_still_gives_a_report_with_a_note(kw, note, tmp_path):
     assert any(note in n for n in res.models.notes)
     assert note in (tmp_path / "report.html").read_text(encoding="utf-8")
     assert json.loads((tmp_path / "summary.json").read_text())["participants"]["total"] == kw["n_participants"]
+
+
+def test_everyone_excluded_gives_a_report_that_says_so(tmp_path):
+    """Not a traceback nor an empty folder: report.html/.md and summary.json state that nobody
+    remained and why, and the CLI exits 3 (documented) after writing them."""
+    from analysis.cli import NO_PARTICIPANT_EXIT
+    from analysis.report import NoParticipantLeftError
+
+    df = simulate_responses(n_participants=4, n_test_trials=6, abandoned_fraction=1.0, seed=1)
+    csv = tmp_path / "r.csv"
+    df.to_csv(csv, index=False)
+    out = tmp_path / "out"
+    r = run([str(csv), "-o", str(out), "--bootstrap", "0"])
+    assert r.exit_code == NO_PARTICIPANT_EXIT == 3, r.output
+    assert "Traceback" not in r.output and "no participant remained" in r.stderr and "report:" in r.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["no_participant_remained"] is True
+    assert summary["participants"] == {"total": 4, "excluded": 4, "kept": 0}
+    assert summary["exclusion_reasons"] == {"incomplete": 4}
+    for name in ("report.html", "report.md"):
+        text = (out / name).read_text(encoding="utf-8")
+        assert "No participant remained after exclusions: all 4 participant(s) were excluded" in text
+        assert "incomplete: 4" in text
+    assert len(pd.read_csv(out / "exclusions.csv")) == 4
+    with pytest.raises(NoParticipantLeftError) as exc:
+        analyze(df, tmp_path / "api", bootstrap=0)
+    assert exc.value.paths["report_html"].is_file()

@@ -37,7 +37,9 @@ def test_without_no_difference_twelve_options() -> None:
 def test_smoke_config_loads_and_points_next_to_itself() -> None:
     cfg = load_config(ROOT / "examples" / "studies" / "smoke.toml")
     assert cfg.stimuli == ROOT / "examples" / "studies" / "../../build/smoke"
-    assert cfg.exclusions.rt_floor_ms == 800 and cfg.exclusions.require_complete is True
+    # must-watch study: a low floor from playback end (docs/analysis.md), not 800 ms
+    assert cfg.exclusions.rt_floor_ms == 300 and cfg.exclusions.require_complete is True
+    assert cfg.exclusions.rt_origin == "playback_end" and cfg.must_watch
     assert cfg.catch_trials >= 1 and cfg.practice_trials >= 1
 
 
@@ -52,6 +54,19 @@ def test_exclusions_and_labels_are_read(tmp_path: Path) -> None:
     assert cfg.exclusions.min_catch_accuracy == 0.75 and cfg.exclusions.rt_floor_ms == 500.0
     assert cfg.exclusions.max_speeder_fraction == 0.25  # default kept
     assert cfg.label_of("spc", 1) == "huge" and cfg.label_of("spc", -1).startswith("smaller")
+
+
+def test_rt_origin_and_trusted_proxies_are_read(tmp_path: Path) -> None:
+    cfg = load_config(write(tmp_path, '[exclusions]\nrt_origin = "trial_shown"\n[server]\ntrusted_proxies = 2\n'))
+    assert cfg.exclusions.rt_origin == "trial_shown" and cfg.trusted_proxies == 2
+    assert load_config(write(tmp_path, "")).trusted_proxies == 0  # default: X-Forwarded-For not believed
+    with pytest.raises(ConfigError, match=r":3: exclusions.rt_origin: unknown time origin 'shown'; expected one of "
+                                          r"playback_end, trial_shown"):
+        load_config(write(tmp_path, '[exclusions]\nrt_floor_ms = 300\nrt_origin = "shown"\n'))
+    with pytest.raises(ConfigError, match=r":2: server.trusted_proxies: value 11 is out of range"):
+        load_config(write(tmp_path, "[server]\ntrusted_proxies = 11\n"))
+    with pytest.raises(ConfigError, match=r"server.trusted_proxy: unknown key"):
+        load_config(write(tmp_path, "[server]\ntrusted_proxy = 1\n"))
 
 
 @pytest.mark.parametrize(("text", "line", "words"), [

@@ -12,7 +12,14 @@ from typing import Any
 from click.testing import CliRunner
 
 from study_app.cli import export as export_cmd
-from study_app.export import COLUMNS, PARTICIPANT_COLUMNS, export_dataframe, export_participants, export_rows, to_csv
+from study_app.export import (
+    COLUMNS,
+    PARTICIPANT_COLUMNS,
+    export_dataframe,
+    export_participants,
+    export_rows,
+    to_csv,
+)
 
 AGREED = ("participant_id, external_id, trial_index, trial_id, pair_id, kind, base, true_dimension, "
           "true_direction, magnitude, clip_a, clip_b, response_dimension, response_direction, "
