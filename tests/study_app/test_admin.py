@@ -227,6 +227,11 @@ def test_login_limit_is_per_account_and_address(app: Any, db_url: str) -> None:
     assert _login_from(admin, PASSWORD, REMOTE_ADDR="198.51.100.7").status_code == 302
     # without a trusted proxy, X-Forwarded-For is ignored: a forged header does not reset the count
     assert _login_from(attacker, PASSWORD, REMOTE_ADDR="203.0.113.9", xff="192.0.2.1").status_code == 429
+    # per account: another researcher at the attacker's address (one NAT) is not blocked by it
+    assert set_pw(db_url, "alice's password", user="alice").exit_code == 0
+    r = attacker.post("/admin/login", data={"username": "alice", "password": "alice's password",
+                                            "csrf_token": csrf(attacker)}, environ_base={"REMOTE_ADDR": "203.0.113.9"})
+    assert r.status_code == 302
 
 
 def _proxied_app(stimuli_dir: Path, db_url: str, helpers: Any, **server: Any) -> Any:
