@@ -317,8 +317,9 @@ def dashboard_data(st: runs.State) -> dict[str, Any]:
     if not rows:
         return d
     try:
-        # validated once here: each analysis function below would otherwise validate it again
-        df = load_responses(pd.read_csv(io.StringIO(export.to_csv(rows))))
+        # validated once here: each analysis function below would otherwise validate it again;
+        # the participant-level text (forms, user agent, preflight) is not needed for the figures
+        df = load_responses(pd.read_csv(io.StringIO(export.to_csv(rows, export.TRIAL_COLUMNS))))
         d["flags"] = quality_flags(rows, participant_flags(df, cfg.exclusions), side_streaks(df), cfg.streak_flag)
         d["excluded"] = apply_exclusions(df, cfg.exclusions).log.to_dict("records")
         tests = df[(df["kind"] == "test") & (df["video_failed"] == 0)]

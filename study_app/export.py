@@ -33,6 +33,8 @@ COLUMNS: tuple[str, ...] = (
     "rt_shown_ms", "visible_a", "visible_b", "duration_a_s", "duration_b_s", "seed", "slot", "user_agent",
     *(f"demo_{k}" for k in DEMOGRAPHIC_KEYS), *(f"q_{k}" for k in QUESTIONNAIRE_KEYS), "preflight",
 )
+TRIAL_COLUMNS: tuple[str, ...] = COLUMNS[:COLUMNS.index("seed")]
+"""The columns measured per trial (what the dashboard's analysis reads; the rest are per participant)."""
 PARTICIPANT_COLUMNS: tuple[str, ...] = (
     "participant_id", "external_id", "study", "status", "started_at", "completed_at", "last_seen_at",
     "seed", "slot", "n_options", "n_trials", "n_answered", "n_video_failed", "study_ext", "session_ext",
