@@ -103,6 +103,10 @@ class StudyConfig:
     reservation_timeout_min: float = 60.0
     max_video_failures: int = 3
     allow_bots: bool = False
+    # pre-flight device rules (checked by the page before joining; see docs/study-config.md)
+    desktop_only: bool = False
+    min_viewport_width: int = 0
+    min_viewport_height: int = 0
     streak_flag: int = 8
     exclusions: Exclusions = field(default_factory=Exclusions)
     source: str | None = None
@@ -150,6 +154,9 @@ _SCALARS: dict[str, tuple[type | tuple[type, ...], Any]] = {
     "reservation_timeout_min": ((int, float), lambda v: 0 < v <= 7 * 24 * 60),
     "max_video_failures": (int, lambda v: 0 <= v <= 100),
     "allow_bots": (bool, None),
+    "desktop_only": (bool, None),
+    "min_viewport_width": (int, lambda v: 0 <= v <= 10000),
+    "min_viewport_height": (int, lambda v: 0 <= v <= 10000),
     "streak_flag": (int, lambda v: 2 <= v <= 1000),
     "dimensions": (list, lambda v: len(v) > 0 and all(d in DIMENSIONS for d in v) and len(set(v)) == len(v)),
 }

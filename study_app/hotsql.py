@@ -39,7 +39,7 @@ _R = Response.__table__
 _S = Study.__table__
 
 ANSWER_COLUMNS = ("dimension", "direction", "rt_ms", "replays_a", "replays_b", "watch_coverage",
-                  "blur_count", "screen_width", "screen_height")
+                  "blur_count", "screen_width", "screen_height", "rt_shown_ms", "visible_a", "visible_b")
 
 
 @dataclass(frozen=True)
@@ -160,7 +160,7 @@ _FIRST_FREE = case((~exists().where(_P.c.study_id == _sid, _P.c.held_slot == _0)
 HELD_AND_FIRST_FREE = select(_COUNT_HELD.label("held"), _FIRST_FREE.label("first_free"))
 _PARTICIPANT_COLUMNS = ("id", "study_id", "external_id", "study_ext", "session_ext", "token_hash", "seed", "slot",
                         "held_slot", "status", "n_options", "created_at", "last_seen_at", "reserved_until",
-                        "user_agent")
+                        "user_agent", "preflight")
 INSERT_PARTICIPANT = insert(_P).values(
     **{c: bindparam(f"v_{c}", type_=_P.c[c].type) for c in _PARTICIPANT_COLUMNS})
 TRIAL_COLUMNS = ("id", "participant_id", "index", "kind", "pair_id", "base", "swapped", "left_role", "clip_a",

@@ -64,7 +64,26 @@ def openapi_document() -> dict[str, Any]:
                     "rt_ms": {"type": "integer", "minimum": 0}, "replays_a": {"type": "integer"},
                     "replays_b": {"type": "integer"}, "watch_coverage": {"type": "number"},
                     "blur_count": {"type": "integer"}, "screen_width": {"type": "integer"},
-                    "screen_height": {"type": "integer"}}},
+                    "screen_height": {"type": "integer"},
+                    "rt_shown_ms": {"type": "integer", "minimum": 0, "maximum": 3600000,
+                                    "description": "ms from the trial being shown to the answer"},
+                    "visible_a": {"type": "number", "minimum": 0, "maximum": 1,
+                                  "description": "share of clip A's playback during which >= 75 % of it was "
+                                                 "in the viewport of a visible page (the best complete "
+                                                 "playback); under must_watch below 0.95 is 422"},
+                    "visible_b": {"type": "number", "minimum": 0, "maximum": 1,
+                                  "description": "the same for clip B"}}},
+                "Preflight": {"type": "object", "additionalProperties": False,
+                              "description": "the pre-flight check's result (known keys only); a result that "
+                                             "fails the study's device rules is 422 preflight_failed",
+                              "properties": {
+                                  "clip_played": {"type": "boolean"}, "saw_motion": {"type": "boolean"},
+                                  "first_frame_ms": {"type": "integer", "minimum": 0, "maximum": 600000,
+                                                     "nullable": True},
+                                  "viewport_width": {"type": "integer", "minimum": 1, "maximum": 100000},
+                                  "viewport_height": {"type": "integer", "minimum": 1, "maximum": 100000},
+                                  "device_class": {"type": "string", "enum": ["desktop", "tablet", "phone"]},
+                                  "pointer": {"type": "string", "enum": ["fine", "coarse", "none"]}}},
             },
         },
         "paths": {
@@ -72,7 +91,8 @@ def openapi_document() -> dict[str, Any]:
                 "summary": "Start a run (same external_id again with its own token: resume; otherwise 409)",
                 "requestBody": _json_body({"type": "object", "required": ["consent"], "properties": {
                     "external_id": {"type": "string"}, "study_id": {"type": "string"},
-                    "session_id": {"type": "string"}, "consent": {"type": "boolean"}}}),
+                    "session_id": {"type": "string"}, "consent": {"type": "boolean"},
+                    "preflight": {"$ref": "#/components/schemas/Preflight"}}}),
                 "responses": {**_ok(201, {"type": "object", "properties": {
                     "participant_id": {"type": "string"}, "token": {"type": "string"}}}, "created"),
                     **_ok(200, OBJ, "resumed"), **_err(400, 409, 413, 415, 422, 503)}}},

@@ -95,6 +95,7 @@ def create_participant(state: State, body: Any, bearer: str | None, user_agent: 
     ext = _clean(body.get("external_id"), "external_id")
     study_ext = _clean(body.get("study_id"), "study_id")
     session_ext = _clean(body.get("session_id"), "session_id")
+    preflight = validate_preflight(state.cfg, body.get("preflight"))
     sql, sid = state.sql, state.study_id
 
     def create(cur: Any) -> tuple[int, dict[str, Any]]:
@@ -125,7 +126,7 @@ def create_participant(state: State, body: Any, bearer: str | None, user_agent: 
             "v_session_ext": session_ext, "v_token_hash": hash_token(token), "v_seed": seed, "v_slot": slot,
             "v_held_slot": slot, "v_status": "active", "v_n_options": state.cfg.n_options, "v_created_at": now,
             "v_last_seen_at": now, "v_reserved_until": now + state.timeout,
-            "v_user_agent": (user_agent or "")[:512] or None})
+            "v_user_agent": (user_agent or "")[:512] or None, "v_preflight": preflight})
         sql.insert_trial.run_many(cur, [
             {"v_id": secrets.token_hex(10), "v_participant_id": pid, "v_index": i, "v_kind": t.kind,
              "v_pair_id": t.pair_id, "v_base": t.base, "v_swapped": t.swapped, "v_left_role": t.left_role,
@@ -142,6 +143,52 @@ def create_participant(state: State, body: Any, bearer: str | None, user_agent: 
         except state.db.integrity_errors:
             continue  # the same external id joined meanwhile (looked up before the lock): look again
     raise ApiError(503, "busy", "could not reserve a place in the design; please retry")
+
+
+# The pre-flight check's result as the page sends it with the join (known keys only, bounded).
+PREFLIGHT_KEYS: dict[str, tuple[type, Any]] = {
+    "clip_played": (bool, None),          # the test clip reached its end
+    "saw_motion": (bool, None),           # the participant confirmed seeing it move
+    "first_frame_ms": (int, (0, 600_000)),  # from play() to the first frame shown
+    "viewport_width": (int, (1, 100_000)),
+    "viewport_height": (int, (1, 100_000)),
+    "device_class": (str, ("desktop", "tablet", "phone")),
+    "pointer": (str, ("fine", "coarse", "none")),
+}
+
+
+def validate_preflight(cfg: StudyConfig, value: Any) -> dict[str, Any] | None:
+    """The optional `preflight` object of a join, checked against the study's device rules.
+
+    The page refuses a failing device before joining; the server repeats the rules on what the
+    page reports, so a page out of date cannot let such a run in (it cannot see the device itself).
+    """
+    if value is None:
+        return None
+    if not isinstance(value, dict):
+        raise ApiError(400, "invalid_body", "preflight must be an object")
+    out: dict[str, Any] = {}
+    for k, v in value.items():
+        if k not in PREFLIGHT_KEYS:
+            raise ApiError(400, "invalid_body", f"unknown preflight field {k!r}; expected {', '.join(PREFLIGHT_KEYS)}")
+        typ, allowed = PREFLIGHT_KEYS[k]
+        if v is None:
+            continue
+        ok = isinstance(v, typ) and not (typ is int and isinstance(v, bool))
+        if ok and typ is int:
+            ok = allowed[0] <= v <= allowed[1]
+        elif ok and typ is str:
+            ok = v in allowed
+        if not ok:
+            raise ApiError(400, "invalid_body", f"preflight.{k} has an invalid value {v!r}")
+        out[k] = v
+    w, h = out.get("viewport_width"), out.get("viewport_height")
+    if (out.get("saw_motion") is False
+            or (cfg.desktop_only and out.get("device_class") in ("tablet", "phone"))
+            or (w is not None and w < cfg.min_viewport_width)
+            or (h is not None and h < cfg.min_viewport_height)):
+        raise ApiError(422, "preflight_failed", "this device or window does not meet the study's requirements")
+    return out
 
 
 def authenticate(state: State, s: Session, bearer: str | None) -> Participant:
@@ -338,14 +385,14 @@ def validate_answer(cfg: StudyConfig, body: Any) -> dict[str, Any]:
             raise ApiError(422, "invalid_answer", f"dimension {dim!r} is not one of {', '.join(cfg.dimensions)}")
         if isinstance(direction, bool) or direction not in (1, -1):
             raise ApiError(422, "invalid_answer", f"direction must be 1 or -1, got {direction!r}")
-    cov = body.get("watch_coverage")
-    if cov is not None and (isinstance(cov, bool) or not isinstance(cov, int | float) or not 0 <= cov <= 1):
-        raise ApiError(400, "invalid_body", f"watch_coverage must be a number in [0, 1], got {cov!r}")
+    cov = _fraction(body, "watch_coverage")
+    vis_a, vis_b = _fraction(body, "visible_a"), _fraction(body, "visible_b")
     out = {"dimension": dim, "direction": direction,
            "rt_ms": _int(body, "rt_ms", 0, 3_600_000, required=True),
            "replays_a": _int(body, "replays_a", 0, 1000) or 0,
            "replays_b": _int(body, "replays_b", 0, 1000) or 0,
-           "watch_coverage": None if cov is None else float(cov),
+           "watch_coverage": cov, "visible_a": vis_a, "visible_b": vis_b,
+           "rt_shown_ms": _int(body, "rt_shown_ms", 0, 3_600_000),
            "blur_count": _int(body, "blur_count", 0, 100_000) or 0,
            "screen_width": _int(body, "screen_width", 1, 100_000),
            "screen_height": _int(body, "screen_height", 1, 100_000)}
@@ -353,7 +400,21 @@ def validate_answer(cfg: StudyConfig, body: Any) -> dict[str, Any]:
         raise ApiError(422, "replay_limit", f"at most {cfg.replay_limit} replays are allowed")
     if cfg.must_watch and out["watch_coverage"] is not None and out["watch_coverage"] < 0.95:
         raise ApiError(422, "must_watch", "both clips must be watched to the end before answering")
+    # A clip that "ended" off-screen was not watched: the page reports the share of each clip's
+    # playback that was in view, and must-watch holds it to the same 95 % as the coverage.
+    if cfg.must_watch and any(v is not None and v < 0.95 for v in (vis_a, vis_b)):
+        raise ApiError(422, "must_watch", "both clips must be watched while visible on the screen")
     return out
+
+
+def _fraction(body: dict[str, Any], key: str) -> float | None:
+    """An optional number in [0, 1] (a share of a clip's playback), as a float."""
+    v = body.get(key)
+    if v is None:
+        return None
+    if isinstance(v, bool) or not isinstance(v, int | float) or not 0 <= v <= 1:
+        raise ApiError(400, "invalid_body", f"{key} must be a number in [0, 1], got {v!r}")
+    return float(v)
 
 
 def _expected(t: Any) -> tuple[str | None, int | None]:

@@ -251,3 +251,70 @@ def test_full_study_refuses(make_app: Any, helpers: Any) -> None:
     helpers.new_participant(client)
     r = client.post("/api/v1/participants", json={"consent": True})
     assert r.status_code == 503 and r.get_json()["error"] == "study_full"
+
+
+def test_answer_visibility_and_time_shown_fields(make_app: Any, helpers: Any) -> None:
+    """visible_a/visible_b in [0, 1] and rt_shown_ms in [0, 3 600 000] are optional, range-checked
+    (400), held to 95 % under must_watch (422) and stored by the hot-path insert."""
+    from study_app.models import Response
+
+    app = make_app()
+    client = app.test_client()
+    pid, h = helpers.new_participant(client)
+    t = first_trial(client, pid, h)
+    url = f"/api/v1/trials/{t['trial_id']}/response"
+    ok = {"dimension": None, "direction": None, "rt_ms": 5}
+    for extra, code, error in [
+        ({"visible_a": 1.2}, 400, "invalid_body"), ({"visible_b": -0.1}, 400, "invalid_body"),
+        ({"visible_a": "all"}, 400, "invalid_body"), ({"visible_b": True}, 400, "invalid_body"),
+        ({"rt_shown_ms": -1}, 400, "invalid_body"), ({"rt_shown_ms": 3_600_001}, 400, "invalid_body"),
+        ({"rt_shown_ms": 12.5}, 400, "invalid_body"),
+        ({"visible_a": 0.94, "visible_b": 1.0}, 422, "must_watch"),
+        ({"visible_a": 1.0, "visible_b": 0.2}, 422, "must_watch"),
+    ]:
+        r = client.post(url, json={**ok, **extra}, headers=h)
+        assert (r.status_code, r.get_json()["error"]) == (code, error), extra
+    with app.extensions["gesturelab"].db.reading() as s:
+        assert s.query(Response).count() == 0
+    r = client.post(url, json={**ok, "visible_a": 0.96, "visible_b": 1, "rt_shown_ms": 2500}, headers=h)
+    assert r.status_code == 201, r.get_json()
+    with app.extensions["gesturelab"].db.reading() as s:
+        row = s.get(Response, t["trial_id"])
+        assert (row.visible_a, row.visible_b, row.rt_shown_ms) == (0.96, 1.0, 2500)
+    # without must_watch a low visibility is stored as measured, not refused
+    app2 = make_app(must_watch=False, name="no-watch")
+    c2 = app2.test_client()
+    pid2, h2 = helpers.new_participant(c2)
+    t2 = first_trial(c2, pid2, h2)
+    r = c2.post(f"/api/v1/trials/{t2['trial_id']}/response", json={**ok, "visible_a": 0.1, "visible_b": 0.0},
+                headers=h2)
+    assert r.status_code == 201
+    with app2.extensions["gesturelab"].db.reading() as s:
+        assert s.get(Response, t2["trial_id"]).visible_a == 0.1
+
+
+def test_join_with_preflight_result(make_app: Any) -> None:
+    """The optional preflight object is validated (known keys, bounded), checked against the
+    device rules (422 preflight_failed, nobody created) and stored with the participant."""
+    from study_app.models import Participant
+
+    app = make_app(desktop_only=True, min_viewport_width=800, min_viewport_height=500)
+    client = app.test_client()
+    good = {"clip_played": True, "saw_motion": True, "first_frame_ms": 120, "viewport_width": 1280,
+            "viewport_height": 720, "device_class": "desktop", "pointer": "fine"}
+    for bad, code in [({"extra": 1}, 400), ({"viewport_width": 0}, 400), ({"device_class": "tv"}, 400),
+                      ({"clip_played": "yes"}, 400), ({"first_frame_ms": True}, 400),
+                      ({"device_class": "phone"}, 422), ({"viewport_width": 799}, 422),
+                      ({"viewport_height": 499}, 422), ({"saw_motion": False}, 422)]:
+        r = client.post("/api/v1/participants", json={"consent": True, "preflight": {**good, **bad}})
+        assert r.status_code == code, (bad, r.get_json())
+    assert client.post("/api/v1/participants", json={"consent": True, "preflight": [1]}).status_code == 400
+    with app.extensions["gesturelab"].db.reading() as s:
+        assert s.query(Participant).count() == 0
+    r = client.post("/api/v1/participants", json={"consent": True, "preflight": good})
+    assert r.status_code == 201
+    r2 = client.post("/api/v1/participants", json={"consent": True})  # optional: API clients, bots
+    assert r2.status_code == 201
+    with app.extensions["gesturelab"].db.reading() as s:
+        assert s.get(Participant, r.get_json()["participant_id"]).preflight == good
+        assert s.get(Participant, r2.get_json()["participant_id"]).preflight is None

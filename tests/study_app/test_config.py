@@ -64,6 +64,9 @@ def test_exclusions_and_labels_are_read(tmp_path: Path) -> None:
     ("[study]\nmust_watch = 1\n", 2, "expected bool"),
     ("[study]\nno_difference = false\ncatch_trials = 2\n", 3, "no difference"),
     ('[study]\nredirect_url = "ftp://x"\n', 2, "redirect_url"),
+    ("[study]\ndesktop_only = 1\n", 2, "study.desktop_only: expected bool"),
+    ("[study]\ntitle = \"x\"\nmin_viewport_width = -5\n", 3, "study.min_viewport_width"),
+    ("[study]\nmin_viewport_height = 720.5\n", 2, "study.min_viewport_height: expected int"),
 ])
 def test_errors_name_file_line_and_cause(tmp_path: Path, text: str, line: int, words: str) -> None:
     p = write(tmp_path, text)
@@ -83,3 +86,11 @@ def test_invalid_toml_reports_parser_line(tmp_path: Path) -> None:
 def test_missing_file(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="cannot read"):
         load_config(tmp_path / "nope.toml")
+
+
+def test_device_rules_default_off_and_are_read(tmp_path: Path) -> None:
+    assert (StudyConfig().desktop_only, StudyConfig().min_viewport_width, StudyConfig().min_viewport_height) == (
+        False, 0, 0)
+    cfg = load_config(write(tmp_path, "[study]\ndesktop_only = true\nmin_viewport_width = 1024\n"
+                                      "min_viewport_height = 600\n"))
+    assert (cfg.desktop_only, cfg.min_viewport_width, cfg.min_viewport_height) == (True, 1024, 600)
