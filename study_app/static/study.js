@@ -12,12 +12,23 @@
   var study = null, trial = null, t = null, prefetched = [];
 
   function save() { localStorage.setItem(LS, JSON.stringify(run)); }
+  /* Every step opens at its top with the focus on its heading: a kept scroll position put a
+     phone's clips off-screen, and a kept focus let a stray Space press a stale button. */
   function show(step) {
     var steps = document.querySelectorAll("section.step");
     for (var i = 0; i < steps.length; i++) { steps[i].hidden = steps[i].id !== "step-" + step; }
     document.body.setAttribute("data-step", step);
+    window.scrollTo(0, 0);
+    focusHeading(step);
   }
-  function message(text) { $("message-text").textContent = text; show("message"); }
+  function focusHeading(step) {
+    var h = document.querySelector("#step-" + step + " h2[tabindex]");
+    if (h) { h.focus({ preventScroll: true }); }
+  }
+  function message(text, title) {
+    $("message-title").textContent = title || "Please note";
+    $("message-text").textContent = text; show("message");
+  }
   function sleep(ms) { return new Promise(function (r) { setTimeout(r, ms); }); }
 
   function api(method, path, body) {
@@ -54,7 +65,7 @@
       study = s;
       if (run && run.pid) { return resume(); }
       if (s.paused) { return message("The study is paused at the moment. Please come back later."); }
-      show("consent");
+      showPreflight();
     }).catch(function (e) { message("The study could not be loaded: " + e.message); });
   }
 
@@ -65,6 +76,76 @@
     else { loadNext(); }
   }
 
+  /* Pre-flight, before consent and joining: a participant whose device fails the study's rules
+     (or whose browser does not play the clips) is told so and never becomes a row, so no design
+     place is held for a run that cannot happen. */
+  var preflight = null, preflightBlocked = null;
+  function deviceInfo() {
+    var mq = function (q) { return window.matchMedia(q).matches; };
+    var coarse = mq("(pointer: coarse)");
+    var pointer = coarse ? "coarse" : mq("(pointer: fine)") ? "fine" : "none";
+    var cls = !coarse ? "desktop" : mq("(max-width: 700px)") ? "phone" : mq("(max-width: 1366px)") ? "tablet" : "desktop";
+    return { device_class: cls, pointer: pointer, viewport_width: window.innerWidth, viewport_height: window.innerHeight };
+  }
+  function deviceProblem(info) {
+    var sec = $("step-preflight");
+    var minW = parseInt(sec.getAttribute("data-min-width"), 10) || 0;
+    var minH = parseInt(sec.getAttribute("data-min-height"), 10) || 0;
+    if (sec.getAttribute("data-desktop-only") === "1" && info.device_class !== "desktop") {
+      return ["device", "This study can only be done on a laptop or desktop computer, not on a phone or tablet. " +
+              "Please open the same link on a computer."];
+    }
+    if (info.viewport_width < minW || info.viewport_height < minH) {
+      return ["viewport", "This study needs a browser window of at least " + minW + " \u00d7 " + minH +
+              " pixels; yours is " + info.viewport_width + " \u00d7 " + info.viewport_height +
+              ". Please enlarge the window (or use a larger screen); the page continues by itself once it fits."];
+    }
+    return null;
+  }
+  function showPreflight() {
+    var problem = deviceProblem(deviceInfo());
+    preflightBlocked = problem ? problem[0] : null;
+    if (problem) { message(problem[1], "This device cannot be used"); return; }
+    var ex = study.examples[Object.keys(study.examples)[0]];
+    var v = $("preflight-video");
+    if (ex && !v.getAttribute("src")) { v.src = ex.clips[0].url; }
+    $("preflight-play").hidden = !ex;
+    $("preflight-ask").hidden = !!ex;
+    show("preflight");
+  }
+  window.addEventListener("resize", function () {
+    if (preflightBlocked === "viewport" && document.body.getAttribute("data-step") === "message") { showPreflight(); }
+  });
+  var pf = { t0: null, firstFrame: null, played: false };
+  $("preflight-play").addEventListener("click", function () {
+    var v = $("preflight-video");
+    pf.t0 = performance.now(); pf.firstFrame = null;
+    var first = function () { if (pf.firstFrame === null) { pf.firstFrame = Math.round(performance.now() - pf.t0); } };
+    if (v.requestVideoFrameCallback) { v.requestVideoFrameCallback(first); } else { v.addEventListener("playing", first, { once: true }); }
+    v.onended = function () { pf.played = true; askPreflight(); };
+    v.onerror = askPreflight;
+    v.currentTime = 0;
+    var p = v.play();
+    if (p && p.catch) { p.catch(askPreflight); }
+  });
+  function askPreflight() {
+    $("preflight-ask").hidden = false;
+    $("preflight-q").focus({ preventScroll: true });
+  }
+  $("preflight-yes").addEventListener("click", function () {
+    var info = deviceInfo();
+    preflight = { clip_played: pf.played, saw_motion: true, device_class: info.device_class, pointer: info.pointer,
+                  viewport_width: info.viewport_width, viewport_height: info.viewport_height };
+    if (pf.firstFrame !== null) { preflight.first_frame_ms = Math.min(600000, pf.firstFrame); }
+    $("preflight-video").pause();
+    show("consent");
+  });
+  $("preflight-no").addEventListener("click", function () {
+    $("preflight-video").pause();
+    message("The videos of this study do not seem to play in this browser. Please try again with a recent " +
+            "version of Chrome, Firefox, Edge or Safari (reload the page to repeat the check).", "The video did not play");
+  });
+
   $("consent-form").addEventListener("submit", function (ev) {
     ev.preventDefault();
     if (!$("consent-box").checked) { return; }
@@ -73,6 +154,7 @@
     if (ext) { body.external_id = ext; }
     if (studyExt) { body.study_id = studyExt; }
     if (sessionExt) { body.session_id = sessionExt; }
+    if (preflight) { body.preflight = preflight; }
     /* Joining is retried only when the server said "busy" (it stored nothing): after a lost
        reply a retry would meet the run it had made, and paused or full are answers. */
     persist("POST", "/api/v1/participants", body, function (e) {
@@ -85,6 +167,7 @@
       $("consent-go").disabled = false;
       message(e.status === 409 ? "You have already started this study in another browser. Please continue there."
               : e.status === 503 ? "The study is not accepting participants right now: " + e.message
+              : e.status === 422 && e.data && e.data.error === "preflight_failed" ? "This device cannot be used for the study: " + e.message
               : "Something went wrong: " + e.message);
     });
   });
@@ -174,28 +257,104 @@
     var byRole = {}; tr.clips.forEach(function (c) { byRole[c.role] = c; });
     var leftRole = tr.left_role || "A", rightRole = leftRole === "A" ? "B" : "A";
     var vl = $("video-left"), vr = $("video-right");
-    t = { narrow: narrow, roles: { left: leftRole, right: rightRole }, video: {}, ended: {}, replays: { A: 0, B: 0 },
-          blur: 0, enabledAt: null, sent: false, started: false };
+    t = { narrow: narrow, roles: { left: leftRole, right: rightRole }, video: {}, clip: byRole, ended: {},
+          replays: { A: 0, B: 0 }, blur: 0, enabledAt: null, shownAt: null, sent: false, started: false,
+          watch: { A: newWatch(), B: newWatch() } };
     t.video[leftRole] = vl; t.video[rightRole] = vr;
     $("cap-left").textContent = leftRole; $("cap-right").textContent = rightRole;
     document.body.setAttribute("data-left-role", leftRole);
     document.body.setAttribute("data-trial", tr.trial_id);
     document.body.setAttribute("data-kind", tr.kind);
     document.body.removeAttribute("data-answerable");
+    document.body.removeAttribute("data-offscreen");
     progress(tr);
     var att = $("attention-text");
     if (tr.attention) { att.textContent = tr.attention.text; att.hidden = false; } else { att.hidden = true; }
     setOptions(false);
-    $("replay").disabled = true;
+    $("replay").disabled = true; $("replay").hidden = false; $("rewatch").hidden = true;
+    closeConfirm(false);
     $("replays-left").textContent = tr.replay_limit;
     $("watch-hint").hidden = !tr.must_watch;
+    hint("Watch both videos to the end to answer.");
     [vl, vr].forEach(function (v) { v.pause(); v.removeAttribute("src"); v.removeAttribute("poster"); v.load(); });
     if (byRole[leftRole].poster) { vl.poster = byRole[leftRole].poster; }
     if (byRole[rightRole].poster) { vr.poster = byRole[rightRole].poster; }
     vl.src = byRole[leftRole].url; vr.src = byRole[rightRole].url;
     show("trial");
+    t.shownAt = performance.now();
+    fitClips();
     playClips();
     prefetch(tr.prefetch || []);
+  }
+
+  /* The hint line keeps its place when emptied, so enabling the answers does not move them. */
+  function hint(text) {
+    var h = $("watch-hint");
+    if (text) { h.textContent = text; }
+    h.style.visibility = text ? "visible" : "hidden";
+  }
+
+  /* One screen: the clips get the height the heading, banner, controls, question and answers
+     leave free (measured, so any text length or font fits), at most their native width. */
+  function fitClips() {
+    if (!t || document.body.getAttribute("data-step") !== "trial") { return; }
+    var slots = [["left", $("video-left"), $("slot-left"), $("cap-left")],
+                 ["right", $("video-right"), $("slot-right"), $("cap-right")]];
+    slots.forEach(function (s) { s[1].style.width = "0px"; s[1].style.height = "0px"; });
+    var used = $("main").getBoundingClientRect().height;
+    var avail = window.innerHeight - used - 4;
+    slots.forEach(function (s) {
+      var c = t.clip[t.roles[s[0]]] || {};
+      var nw = c.width || s[1].videoWidth || 320, nh = c.height || s[1].videoHeight || 240;
+      var capW = t.narrow ? s[3].getBoundingClientRect().width + 8 : 0;
+      var capH = s[3].getBoundingClientRect().height;
+      var maxH = t.narrow ? avail / 2 + capH : avail;
+      var w = Math.min(nw, s[2].clientWidth - capW, Math.max(60, maxH) * nw / nh);
+      s[1].style.width = Math.floor(w) + "px";
+      s[1].style.height = Math.floor(w * nh / nw) + "px";
+    });
+  }
+  window.addEventListener("resize", fitClips);
+
+  /* Visible playback: a clip counts as seen while >= 75 % of it is in the viewport and the page is
+     visible. Playback is measured in media time (currentTime), so stalls and pauses count nothing;
+     each interval between two samples takes the visibility it started with. */
+  function newWatch() { return { last: null, vis: false, played: 0, seen: 0, best: null }; }
+  var inView = {};
+  function isVisible(v) { return !!inView[v.id] && document.visibilityState === "visible"; }
+  var tracks = "IntersectionObserver" in window;
+  function roleOf(v) { return !t ? null : t.video.A === v ? "A" : t.video.B === v ? "B" : null; }
+  function sample(role) {
+    if (!t) { return; }
+    var v = t.video[role], w = t.watch[role], ct = v.currentTime;
+    if (w.last !== null) {
+      var dt = ct - w.last;
+      if (dt > 0 && dt < 5) { w.played += dt; if (w.vis) { w.seen += dt; } }
+    }
+    w.last = ct; w.vis = isVisible(v);
+  }
+  if (tracks) {
+    var io = new IntersectionObserver(function (entries) {
+      entries.forEach(function (e) {
+        var role = roleOf(e.target);
+        if (role) { sample(role); }
+        inView[e.target.id] = e.isIntersecting && e.intersectionRatio >= 0.749;
+        if (role) { t.watch[role].vis = isVisible(e.target); }
+      });
+    }, { threshold: [0, 0.25, 0.5, 0.75, 1] });
+    io.observe($("video-left")); io.observe($("video-right"));
+  }
+  document.addEventListener("visibilitychange", function () { if (t) { sample("A"); sample("B"); } });
+  ["video-left", "video-right"].forEach(function (id) {
+    $(id).addEventListener("timeupdate", function (ev) { var r = roleOf(ev.target); if (r) { sample(r); } });
+  });
+  /* The share of a clip's playback that was seen: the best complete playback (the one that let
+     the participant answer), else the playback so far; null if the page cannot tell. */
+  function visibleShare(role) {
+    var w = t.watch[role];
+    if (!tracks) { return null; }
+    if (w.best !== null) { return w.best; }
+    return w.played > 0 ? w.seen / w.played : null;
   }
 
   function prefetch(urls) {
@@ -212,27 +371,37 @@
       v.addEventListener("canplay", done);
     });
   }
+  function frames(n) {
+    return new Promise(function (res) {
+      var step = function () { if (n-- <= 0) { res(); } else { requestAnimationFrame(step); } };
+      step();
+    });
+  }
 
-  function playOne(v) {
+  function playOne(tt, role) {
+    var v = tt.video[role], w = tt.watch[role];
     v.currentTime = 0;
+    w.played = 0; w.seen = 0; w.last = 0; w.vis = isVisible(v);
     var p = v.play();
     return p && p.catch ? p.catch(function () {}) : Promise.resolve();
   }
 
   function playClips() {
-    var tt = t;
-    var first = tt.video[tt.roles.left], second = tt.video[tt.roles.right];
-    Promise.all([whenReady(first), whenReady(second)]).then(function () {
+    var tt = t, L = tt.roles.left, R = tt.roles.right;
+    var first = tt.video[L], second = tt.video[R];
+    [first, second].forEach(function (v) { if (v.ended) { v.currentTime = 0; } });  // no stale "ended"
+    // two frames first: the intersection observer reports the just-shown clips' position
+    Promise.all([whenReady(first), whenReady(second), frames(2)]).then(function () {
       if (tt !== t) { return; }
       tt.started = true;
       if (tt.narrow) {
-        playOne(first);
-        first.onended = function () { onEnded(tt, tt.roles.left); if (tt === t) { playOne(second); } };
-        second.onended = function () { onEnded(tt, tt.roles.right); };
+        first.onended = function () { onEnded(tt, L); if (tt === t) { playOne(tt, R); } };
+        second.onended = function () { onEnded(tt, R); };
+        playOne(tt, L);
       } else {
-        first.onended = function () { onEnded(tt, tt.roles.left); };
-        second.onended = function () { onEnded(tt, tt.roles.right); };
-        playOne(first); playOne(second);
+        first.onended = function () { onEnded(tt, L); };
+        second.onended = function () { onEnded(tt, R); };
+        playOne(tt, L); playOne(tt, R);
       }
     });
     if (!trial.must_watch) { enableAnswer(); }
@@ -240,13 +409,25 @@
 
   function onEnded(tt, role) {
     if (tt !== t) { return; }
+    sample(role);
+    var w = tt.watch[role];
+    if (w.played > 0) { w.best = Math.max(w.best === null ? 0 : w.best, w.seen / w.played); }
     tt.ended[role] = true;
-    if (tt.ended.A && tt.ended.B) {
-      enableAnswer();
-      var left = trial.replay_limit - Math.max(tt.replays.A, tt.replays.B);
-      $("replays-left").textContent = left;
-      $("replay").disabled = left <= 0;
+    if (!(tt.ended.A && tt.ended.B)) { return; }
+    var seen = !tracks || (tt.watch.A.best >= 0.95 && tt.watch.B.best >= 0.95);
+    if (trial.must_watch && !seen && tt.enabledAt === null) {
+      // "ended" off-screen is not watched: ask for a re-watch, which is not a replay (no limit)
+      document.body.setAttribute("data-offscreen", "1");
+      hint("Please watch both videos: one was off-screen. Keep them on the screen and press \u201cWatch again\u201d.");
+      $("replay").hidden = true; $("rewatch").hidden = false;
+      fitClips();
+      return;
     }
+    enableAnswer();
+    hint("");
+    var left = trial.replay_limit - Math.max(tt.replays.A, tt.replays.B);
+    $("replays-left").textContent = left;
+    $("replay").disabled = left <= 0;
   }
 
   function enableAnswer() {
@@ -262,6 +443,16 @@
     $("replay").disabled = true;
     playClips();
   });
+  $("rewatch").addEventListener("click", function () {
+    document.body.removeAttribute("data-offscreen");
+    $("rewatch").hidden = true; $("replay").hidden = false;
+    hint("Watch both videos to the end to answer.");
+    t.ended = {};
+    window.scrollTo(0, 0);
+    fitClips();
+    focusHeading("trial");
+    playClips();
+  });
 
   function coverage(v) {
     var d = v.duration, s = 0;
@@ -275,12 +466,18 @@
     t.sent = true;
     setOptions(false);
     document.body.removeAttribute("data-answerable");
-    var a = t.video.A, b = t.video.B;
+    var a = t.video.A, b = t.video.B, now = performance.now();
     var da = a.duration || 0, db = b.duration || 0;
     var cov = (da + db) > 0 ? (coverage(a) * da + coverage(b) * db) / (da + db) : 0;
-    var body = { dimension: dim, direction: dir, rt_ms: Math.max(0, Math.round(performance.now() - t.enabledAt)),
+    var body = { dimension: dim, direction: dir, rt_ms: Math.max(0, Math.round(now - t.enabledAt)),
+                 rt_shown_ms: Math.min(3600000, Math.max(0, Math.round(now - t.shownAt))),
                  replays_a: t.replays.A, replays_b: t.replays.B, watch_coverage: Math.round(cov * 1000) / 1000,
                  blur_count: t.blur, screen_width: window.innerWidth, screen_height: window.innerHeight };
+    ["A", "B"].forEach(function (role) {
+      sample(role);
+      var share = visibleShare(role);
+      if (share !== null) { body["visible_" + role.toLowerCase()] = Math.round(Math.min(1, share) * 1000) / 1000; }
+    });
     var tr = trial;
     persist("POST", "/api/v1/trials/" + tr.trial_id + "/response", body).then(function (d) {
       if (d.feedback) {
@@ -288,7 +485,6 @@
           : "Not quite: the right answer was \u201c" + d.feedback.expected.label + "\u201d.";
         $("feedback-text").className = "feedback " + (d.feedback.correct ? "good" : "bad");
         show("feedback");
-        $("feedback-go").focus();
       } else { loadNext(); }
     }).catch(function (e) {
       if (e.status === 409) { loadNext(); return; }
@@ -308,6 +504,7 @@
     if (ev.ctrlKey || ev.metaKey || ev.altKey) { return; }
     var step = document.body.getAttribute("data-step");
     if (step === "feedback" && (ev.key === "Enter" || ev.key === " ")) { ev.preventDefault(); $("feedback-go").click(); return; }
+    if (step === "trial" && ev.key === "Escape" && !$("failed-confirm").hidden) { closeConfirm(true); return; }
     if (step !== "trial" || !t || t.enabledAt === null) { return; }
     var btn = $("options").querySelector('button.option[data-key="' + ev.key.toLowerCase() + '"]');
     if (btn && !btn.disabled) { ev.preventDefault(); btn.click(); }
@@ -315,7 +512,20 @@
   window.addEventListener("blur", function () { if (t && document.body.getAttribute("data-step") === "trial") { t.blur += 1; } });
   $("feedback-go").addEventListener("click", loadNext);
 
+  /* "The video did not play" skips the trial, so it asks first (inline, not window.confirm), and
+     neither it nor the answer keeps the focus: a later Space would otherwise report a failure. */
+  function closeConfirm(refocus) {
+    $("failed-confirm").hidden = true; $("controls-main").hidden = false;
+    if (refocus) { focusHeading("trial"); }
+  }
   $("video-failed").addEventListener("click", function () {
+    if (!trial || (t && t.sent)) { return; }
+    $("controls-main").hidden = true; $("failed-confirm").hidden = false;
+    focusHeading("trial");
+  });
+  $("failed-no").addEventListener("click", function () { closeConfirm(true); });
+  $("failed-yes").addEventListener("click", function () {
+    closeConfirm(true);
     if (!trial || (t && t.sent)) { return; }
     t.sent = true;
     persist("POST", "/api/v1/trials/" + trial.trial_id + "/video-failed", { detail: "reported by participant" })

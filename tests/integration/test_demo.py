@@ -109,6 +109,8 @@ def test_a_person_takes_the_demo_study_in_chromium(tmp_path: Path, browser: obje
         errors: list[str] = []
         page.on("pageerror", lambda e: errors.append(str(e)))
         page.goto(participant_url)
+        page.click("#preflight-play")  # the pre-flight: the test clip plays, the person saw it move
+        page.click("#preflight-yes", timeout=30000)
         page.check("#consent-box")
         page.click("#consent-go")
         page.wait_for_selector("#step-demographics:not([hidden])")

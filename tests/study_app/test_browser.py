@@ -55,9 +55,19 @@ def answer_current(page: Any, app: Any, helpers: Any, shot: str | None = None) -
     return tid
 
 
+def pass_preflight(page: Any, tap: bool = False) -> None:
+    """The pre-flight step: play the test clip, confirm it moved, land on the consent form."""
+    press = page.tap if tap else page.click
+    page.wait_for_selector("#step-preflight:not([hidden])")
+    press("#preflight-play")
+    page.wait_for_selector("#preflight-yes:visible", timeout=20000)
+    press("#preflight-yes")
+    page.wait_for_selector("#step-consent:not([hidden])")
+
+
 def run_participant(page: Any, url: str, app: Any, helpers: Any, reload_after: int | None, shots: bool) -> str:
     page.goto(f"{url}/?PROLIFIC_PID=prolific-abc&STUDY_ID=st1&SESSION_ID=se1")
-    page.wait_for_selector("#step-consent:not([hidden])")
+    pass_preflight(page)
     page.check("#consent-box")
     page.click("#consent-go")
     page.wait_for_selector("#step-demographics:not([hidden])")
@@ -150,6 +160,7 @@ def test_phone_viewport(browser: Any, served: Any, helpers: Any, db_url: str) ->
     page = ctx.new_page()
     try:
         page.goto(f"{srv.url}/?PROLIFIC_PID=phone-1")
+        pass_preflight(page, tap=True)
         page.check("#consent-box")
         page.tap("#consent-go")
         page.wait_for_selector("#step-demographics:not([hidden])")
@@ -191,6 +202,7 @@ def test_replay_limit_and_video_did_not_play(browser: Any, served: Any, helpers:
     page = ctx.new_page()
     try:
         page.goto(f"{srv.url}/?PROLIFIC_PID=replayer")
+        pass_preflight(page)
         page.check("#consent-box")
         page.click("#consent-go")
         page.click("#demo-go")
@@ -206,6 +218,7 @@ def test_replay_limit_and_video_did_not_play(browser: Any, served: Any, helpers:
         assert page.inner_text("#replays-left") == "0" and page.is_disabled("#replay")
         # the clip "did not play": the trial is replaced, not held against the participant
         page.click("#video-failed")
+        page.click("#failed-yes")
         page.wait_for_function("(t) => document.body.dataset.trial !== t", arg=first)
         with srv.app.extensions["gesturelab"].db.reading() as s:
             t = s.get(Trial, first)
@@ -259,6 +272,7 @@ def test_joining_retries_a_busy_server_but_not_a_refusal(browser: Any, served: A
         try:
             page.route("**/api/v1/participants", once_refused)
             page.goto(f"{srv.url}/?PROLIFIC_PID=join-{first_error}")
+            pass_preflight(page)
             page.check("#consent-box")
             page.click("#consent-go")
             if expect_joined:
