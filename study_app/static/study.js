@@ -108,7 +108,10 @@
     if (problem) { message(problem[1], "This device cannot be used"); return; }
     var ex = study.examples[Object.keys(study.examples)[0]];
     var v = $("preflight-video");
-    if (ex && !v.getAttribute("src")) { v.src = ex.clips[0].url; }
+    if (ex && !v.getAttribute("src")) {
+      v.src = ex.clips[0].url;
+      if (ex.clips[0].width) { v.style.maxWidth = ex.clips[0].width + "px"; }  // never upscaled
+    }
     $("preflight-play").hidden = !ex;
     $("preflight-ask").hidden = !!ex;
     show("preflight");

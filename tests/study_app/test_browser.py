@@ -322,3 +322,230 @@ def test_dashboard_refreshes_counts_rates_and_flags_live(browser: Any, served: A
                                timeout=10000)
     finally:
         ctx.close()
+
+
+PHONE = {"viewport": {"width": 390, "height": 844}, "device_scale_factor": 2, "is_mobile": True, "has_touch": True}
+PLAYING_RECT = """(id) => { const v = document.getElementById(id);
+    if (v.paused || v.ended || v.currentTime <= 0) return null;
+    const r = v.getBoundingClientRect();
+    return {top: r.top, bottom: r.bottom, left: r.left, right: r.right, width: r.width,
+            innerHeight: innerHeight, innerWidth: innerWidth}; }"""
+FITS = """() => { const opts = [...document.querySelectorAll('button.option')];
+    return {scroll: document.scrollingElement.scrollHeight, inner: innerHeight, y: scrollY,
+            lastOption: Math.max(...opts.map(o => o.getBoundingClientRect().bottom)),
+            videoWidths: ['video-left', 'video-right'].map(i => document.getElementById(i).getBoundingClientRect().width)}; }"""
+
+
+def join(page: Any, url: str, ext: str, tap: bool = False) -> None:
+    """Pre-flight, consent, demographics and instructions: the page ends on the first trial."""
+    press = page.tap if tap else page.click
+    page.goto(f"{url}/?PROLIFIC_PID={ext}")
+    pass_preflight(page, tap=tap)
+    page.check("#consent-box")
+    press("#consent-go")
+    page.wait_for_selector("#step-demographics:not([hidden])")
+    press("#demo-go")
+    page.wait_for_selector("#step-instructions:not([hidden])")
+    press("#instructions-go")
+    page.wait_for_selector("body[data-step=trial]")
+
+
+def responses_of(app: Any, ext: str) -> list[Any]:
+    with app.extensions["gesturelab"].db.reading() as s:
+        p = s.query(Participant).filter_by(external_id=ext).one()
+        return s.query(Response).filter_by(participant_id=p.id).all()
+
+
+def test_phone_clips_are_on_screen_while_they_play(browser: Any, served: Any, helpers: Any) -> None:
+    """390x844, touch: each step opens at its top, so both stacked clips are inside the viewport
+    while they play (the page's own geometry), the options need no scrolling, and the stored
+    visible share of each clip is >= 0.95. Before, the trial opened scrolled down to the buttons."""
+    srv = served(trials_per_participant=2, practice_trials=0, catch_trials=0, attention_trials=1)
+    ctx = browser.new_context(**PHONE)
+    page = ctx.new_page()
+    try:
+        join(page, srv.url, "phone-vis", tap=True)
+        for _ in range(3):
+            tid = page.get_attribute("body", "data-trial")
+            for vid in ("video-left", "video-right"):   # played one after the other
+                r = page.wait_for_function(PLAYING_RECT, arg=vid, timeout=20000).json_value()
+                assert r["top"] >= 0 and r["bottom"] <= r["innerHeight"], (vid, r)
+                assert r["left"] >= 0 and r["right"] <= r["innerWidth"] and r["width"] <= 64  # native width
+            page.wait_for_selector("body[data-answerable]", timeout=20000)
+            fit = page.evaluate(FITS)
+            assert fit["y"] == 0 and fit["scroll"] <= fit["inner"] and fit["lastOption"] <= fit["inner"], fit
+            dim, direction = helpers.answer_of(srv.app, tid)
+            page.tap(f"button.option[data-dimension='{dim or ''}'][data-direction='{direction or ''}']")
+            page.wait_for_function("(t) => document.body.dataset.trial !== t || document.body.dataset.step !== 'trial'",
+                                   arg=tid, timeout=10000)
+        page.wait_for_selector("#step-questionnaire:not([hidden])")
+    finally:
+        ctx.close()
+    rows = responses_of(srv.app, "phone-vis")
+    assert len(rows) == 3
+    for r in rows:
+        assert r.visible_a >= 0.95 and r.visible_b >= 0.95, (r.visible_a, r.visible_b)
+        assert r.rt_shown_ms >= r.rt_ms >= 0 and r.screen_width == 390
+    with srv.app.extensions["gesturelab"].db.reading() as s:
+        pf = s.query(Participant).filter_by(external_id="phone-vis").one().preflight
+    assert pf["device_class"] == "phone" and pf["pointer"] == "coarse" and pf["viewport_width"] == 390
+
+
+def test_clips_played_off_screen_do_not_count_as_watched(browser: Any, served: Any, helpers: Any) -> None:
+    """A tall element pushes the clips below the viewport while they play: both "end", but the
+    answers stay disabled and the page asks for a re-watch (outside the replay limit); watched on
+    screen, the answer goes through with its visible shares. The old page enabled the answers."""
+    srv = served(trials_per_participant=1, practice_trials=0, catch_trials=0, attention_trials=0, replay_limit=0)
+    ctx = browser.new_context(viewport={"width": 1280, "height": 720})
+    page = ctx.new_page()
+    try:
+        page.goto(f"{srv.url}/?PROLIFIC_PID=offscreen")
+        pass_preflight(page)
+        page.check("#consent-box")
+        page.click("#consent-go")
+        page.click("#demo-go")
+        page.click("#instructions-go")
+        page.wait_for_selector("body[data-step=trial]")
+        page.evaluate("""() => { const d = document.createElement('div'); d.id = 'pusher';
+                                 d.style.height = '3000px'; document.getElementById('step-trial').prepend(d); }""")
+        page.wait_for_function("() => ['video-left', 'video-right'].every(i => document.getElementById(i).ended)",
+                               timeout=20000)
+        page.wait_for_selector("body[data-offscreen]", timeout=5000)
+        tid = page.get_attribute("body", "data-trial")
+        assert page.get_attribute("body", "data-answerable") is None
+        assert page.locator("button.option").first.is_disabled()
+        assert "off-screen" in page.inner_text("#watch-hint")
+        page.keyboard.press(key_for(srv.app, helpers, tid))
+        page.wait_for_timeout(300)
+        with srv.app.extensions["gesturelab"].db.reading() as s:
+            assert s.query(Response).count() == 0
+        # back on the screen: the re-watch is allowed although replay_limit is 0
+        page.evaluate("() => document.getElementById('pusher').remove()")
+        page.click("#rewatch")
+        assert page.evaluate("scrollY") == 0
+        answer_current(page, srv.app, helpers)
+        page.wait_for_selector("#step-questionnaire:not([hidden])")
+    finally:
+        ctx.close()
+    (r,) = responses_of(srv.app, "offscreen")
+    assert r.visible_a >= 0.95 and r.visible_b >= 0.95 and r.replays_a == 0 and r.replays_b == 0
+
+
+def test_desktop_trial_fits_one_screen_and_steps_open_at_top_with_focus(browser: Any, served: Any,
+                                                                       helpers: Any) -> None:
+    """1280x720: every trial (attention banner and practice feedback included) fits the viewport
+    without scrolling; each step starts scrolled to the top with the focus on its heading, and
+    the keyboard still answers (keys) and continues (Enter on feedback)."""
+    srv = served(trials_per_participant=2, practice_trials=1, catch_trials=1, attention_trials=1)
+    ctx = browser.new_context(viewport={"width": 1280, "height": 720})
+    page = ctx.new_page()
+    focused = "() => [document.activeElement.id, document.activeElement.textContent.trim(), scrollY]"
+    try:
+        page.goto(f"{srv.url}/?PROLIFIC_PID=desk-fit")
+        page.wait_for_selector("#step-preflight:not([hidden])")
+        assert page.evaluate(focused)[1:] == ["Welcome", 0]
+        pass_preflight(page)
+        assert page.evaluate(focused)[1:] == ["Consent", 0]
+        page.check("#consent-box")
+        page.click("#consent-go")
+        page.wait_for_selector("#step-demographics:not([hidden])")
+        assert page.evaluate(focused)[1:] == ["About you", 0]
+        page.click("#demo-go")
+        page.wait_for_selector("#step-instructions:not([hidden])")
+        page.evaluate("() => window.scrollTo(0, document.scrollingElement.scrollHeight)")
+        assert page.evaluate("scrollY") > 0  # the examples are longer than the screen
+        page.click("#instructions-go")
+        kinds = set()
+        while True:
+            page.wait_for_selector("body[data-step=trial][data-answerable], #step-questionnaire:not([hidden])",
+                                   timeout=20000)
+            if page.get_attribute("body", "data-step") != "trial":
+                break
+            ident, text, y = page.evaluate(focused)
+            assert ident == "trial-kind" and y == 0 and " of " in text
+            fit = page.evaluate(FITS)
+            assert fit["scroll"] <= fit["inner"] and fit["lastOption"] <= fit["inner"], fit
+            assert max(fit["videoWidths"]) <= 64  # the clips' native width: never upscaled
+            kinds.add(page.get_attribute("body", "data-kind"))
+            tid = page.get_attribute("body", "data-trial")
+            page.keyboard.press(key_for(srv.app, helpers, tid))
+            page.wait_for_function("(t) => document.body.dataset.trial !== t || document.body.dataset.step !== 'trial'",
+                                   arg=tid, timeout=10000)
+            if page.get_attribute("body", "data-step") == "feedback":
+                assert page.evaluate(focused)[0] == "feedback-text"
+                page.keyboard.press("Enter")
+        assert kinds == {"practice", "test", "catch", "attention"}
+        assert page.evaluate(focused)[1:] == ["Almost done", 0]
+    finally:
+        ctx.close()
+
+
+def test_preflight_device_rules_and_stored_result(browser: Any, served: Any) -> None:
+    """desktop_only refuses a phone, min_viewport_* a small window (which passes once enlarged);
+    refused participants never join; a passing one's pre-flight result is stored."""
+    phone_only = served(desktop_only=True, name="desktop-only")
+    ctx = browser.new_context(**PHONE)
+    page = ctx.new_page()
+    try:
+        page.goto(f"{phone_only.url}/?PROLIFIC_PID=pf-phone")
+        page.wait_for_selector("#step-message:not([hidden])")
+        assert "laptop or desktop" in page.inner_text("#message-text")
+        assert page.is_hidden("#step-consent") and page.is_hidden("#step-preflight")
+    finally:
+        ctx.close()
+    big = served(min_viewport_width=1000, min_viewport_height=700, name="big-window")
+    ctx = browser.new_context(viewport={"width": 900, "height": 600})
+    page = ctx.new_page()
+    try:
+        page.goto(f"{big.url}/?PROLIFIC_PID=pf-small")
+        page.wait_for_selector("#step-message:not([hidden])")
+        assert "at least 1000 \u00d7 700" in page.inner_text("#message-text")
+        assert "900 \u00d7 600" in page.inner_text("#message-text")
+        page.set_viewport_size({"width": 1280, "height": 800})
+        pass_preflight(page)
+        page.check("#consent-box")
+        page.click("#consent-go")
+        page.wait_for_selector("#step-demographics:not([hidden])")
+    finally:
+        ctx.close()
+    with big.app.extensions["gesturelab"].db.reading() as s:
+        exts = {p.external_id: p.preflight for p in s.query(Participant)}
+    assert set(exts) == {"pf-small"}  # the phone never joined
+    pf = exts["pf-small"]
+    assert pf["clip_played"] is True and pf["saw_motion"] is True
+    assert (pf["viewport_width"], pf["viewport_height"], pf["device_class"], pf["pointer"]) == (
+        1280, 800, "desktop", "fine")
+    assert isinstance(pf["first_frame_ms"], int) and 0 <= pf["first_frame_ms"] < 20000
+
+
+def test_video_did_not_play_asks_first_and_gives_the_focus_back(browser: Any, served: Any) -> None:
+    """The report needs a Yes; No (or Escape) cancels; either way the focus returns to the trial
+    heading, so a Space pressed afterwards reports nothing."""
+    srv = served(trials_per_participant=2, practice_trials=0, catch_trials=0, attention_trials=0)
+    ctx = browser.new_context(viewport={"width": 1280, "height": 720})
+    page = ctx.new_page()
+    active = "() => document.activeElement.id"
+    try:
+        join(page, srv.url, "failer")
+        first = page.get_attribute("body", "data-trial")
+        page.click("#video-failed")
+        assert page.is_visible("#failed-confirm") and page.evaluate(active) == "trial-kind"
+        page.click("#failed-no")
+        assert page.is_hidden("#failed-confirm") and page.evaluate(active) == "trial-kind"
+        page.keyboard.press(" ")
+        page.click("#video-failed")
+        page.keyboard.press("Escape")
+        assert page.is_hidden("#failed-confirm") and page.evaluate(active) == "trial-kind"
+        page.keyboard.press(" ")
+        page.wait_for_timeout(500)
+        assert page.get_attribute("body", "data-trial") == first
+        with srv.app.extensions["gesturelab"].db.reading() as s:
+            assert not s.get(Trial, first).video_failed
+        page.click("#video-failed")
+        page.click("#failed-yes")
+        page.wait_for_function("(t) => document.body.dataset.trial !== t", arg=first, timeout=10000)
+        assert page.evaluate(active) == "trial-kind"
+        with srv.app.extensions["gesturelab"].db.reading() as s:
+            assert s.get(Trial, first).video_failed
+    finally:
+        ctx.close()
