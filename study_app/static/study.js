@@ -186,31 +186,57 @@
     }).catch(function (e) { alert("Please check your answers: " + e.message); });
   });
 
+  /* Worked examples, held out from the test: each dimension in both directions ("B is more",
+     "B is less"). Only the examples on screen play (a phone decodes a few videos at a time). */
+  function exampleRow(ex) {
+    var sub = document.createElement("div"); sub.className = "direction";
+    var say = document.createElement("p"); say.className = "says";
+    say.textContent = "Compared to A, in B the movements are \u201c" + ex.label + "\u201d.";
+    var row = document.createElement("div"); row.className = "pair";
+    ex.clips.forEach(function (c) {
+      var w = document.createElement("div"); w.className = "mini";
+      var v = document.createElement("video");
+      v.muted = true; v.loop = true; v.playsInline = true; v.preload = "metadata";
+      if (c.poster) { v.poster = c.poster; }
+      v.src = c.url;
+      var l = document.createElement("span"); l.textContent = c.role;
+      w.appendChild(l); w.appendChild(v); row.appendChild(w);
+    });
+    sub.appendChild(say); sub.appendChild(row);
+    return sub;
+  }
   function showInstructions() {
     var box = $("examples");
     box.textContent = "";
     Object.keys(study.examples).forEach(function (dim) {
       var ex = study.examples[dim];
       var fig = document.createElement("figure"); fig.className = "example";
+      fig.setAttribute("data-dimension", dim);
       var cap = document.createElement("figcaption");
-      cap.textContent = study.explanations[dim] + " Example: compared to A, in B the movements are \u201c" + ex.label + "\u201d.";
-      var row = document.createElement("div"); row.className = "pair";
-      ex.clips.forEach(function (c) {
-        var w = document.createElement("div"); w.className = "mini";
-        var v = document.createElement("video");
-        v.muted = true; v.loop = true; v.autoplay = true; v.playsInline = true; v.preload = "metadata";
-        if (c.poster) { v.poster = c.poster; }
-        v.src = c.url;
-        var l = document.createElement("span"); l.textContent = c.role;
-        w.appendChild(l); w.appendChild(v); row.appendChild(w);
-      });
-      fig.appendChild(cap); fig.appendChild(row); box.appendChild(fig);
+      cap.textContent = study.explanations[dim];
+      fig.appendChild(cap);
+      (ex.both || [ex]).forEach(function (one) { fig.appendChild(exampleRow(one)); });
+      box.appendChild(fig);
     });
+    var vids = box.querySelectorAll("video");
+    if (window.IntersectionObserver) {
+      var io = new IntersectionObserver(function (entries) {
+        entries.forEach(function (e) {
+          if (e.isIntersecting) { var p = e.target.play(); if (p && p.catch) { p.catch(function () {}); } }
+          else { e.target.pause(); }
+        });
+      }, { threshold: 0.25 });
+      for (var i = 0; i < vids.length; i++) { io.observe(vids[i]); }
+      box._observer = io;
+    } else {
+      for (var j = 0; j < vids.length; j++) { vids[j].autoplay = true; }
+    }
     show("instructions");
   }
   $("instructions-go").addEventListener("click", function () {
     run.step = "trials"; save();
-    var vids = $("examples").querySelectorAll("video");
+    var box = $("examples"), vids = box.querySelectorAll("video");
+    if (box._observer) { box._observer.disconnect(); box._observer = null; }
     for (var i = 0; i < vids.length; i++) { vids[i].pause(); }
     loadNext();
   });

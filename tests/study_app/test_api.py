@@ -213,6 +213,14 @@ def test_study_description_and_health(client: Any) -> None:
     assert d["title"] == "Test study" and len(d["options"]) == 13
     assert set(d["examples"]) == {"oac", "spc", "tmp", "flt", "pwr", "rep"}
     assert all(len(e["clips"]) == 2 for e in d["examples"].values())
+    # worked examples in both directions, from the held-out base, never from test pairs
+    for dim, e in d["examples"].items():
+        assert [x["direction"] for x in e["both"]] == [1, -1]
+        assert {x["label"] for x in e["both"]} == {o["label"] for o in d["options"] if o["dimension"] == dim}
+    urls = {c["url"] for e in d["examples"].values() for x in e["both"] for c in x["clips"]}
+    m = client.application.extensions["gesturelab"].manifest
+    test_urls = {f"/clips/{m.clips[c].key}.mp4" for p in m.pairs_of("test") for c in (p.clip_a, p.clip_b)}
+    assert urls and not urls & test_urls
     r = client.get("/healthz")
     assert r.status_code == 200 and r.data == b"ok"
 

@@ -75,6 +75,15 @@ def run_participant(page: Any, url: str, app: Any, helpers: Any, reload_after: i
     page.click("#demo-go")
     page.wait_for_selector("#step-instructions:not([hidden])")
     assert page.locator("#examples figure").count() == 6
+    # each dimension in both directions, from held-out clips only (never a test pair's)
+    assert page.locator("#examples figure .direction").count() == 12
+    says = page.locator("#examples .says").all_inner_texts()
+    assert sum("more" in t or "bigger" in t or "quicker" in t or "smoother" in t or "stronger" in t
+               for t in says) >= 6
+    shown = {u.split("/")[-1][:-4] for u in page.eval_on_selector_all("#examples video", "vs => vs.map(v => v.src)")}
+    m = app.extensions["gesturelab"].manifest
+    test_keys = {m.clips[c].key for p in m.pairs_of("test") for c in (p.clip_a, p.clip_b)}
+    assert shown and not shown & test_keys
     page.click("#instructions-go")
     with app.extensions["gesturelab"].db.reading() as s:
         p = s.query(Participant).filter_by(external_id="prolific-abc").one()
