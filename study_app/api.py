@@ -92,6 +92,7 @@ def study():  # type: ignore[no-untyped-def]
         "options": [o.as_json() for o in cfg.options], "examples": examples,
         "practice_trials": cfg.practice_trials, "practice_feedback": cfg.practice_feedback,
         "replay_limit": cfg.replay_limit, "must_watch": cfg.must_watch,
+        "sound": st.manifest.has_sound,
         "paused": runs.is_paused(st),
     })
 

@@ -31,6 +31,7 @@ class Clip:
     base: str
     expressivity: dict[str, float]
     poster: Path | None = None
+    has_audio: bool = False  # the clip carries a sound track (manifest `has_audio`)
 
     @property
     def key(self) -> str:
@@ -67,6 +68,11 @@ class Manifest:
     def pairs_of(self, kind: str) -> list[Pair]:
         return sorted((p for p in self.pairs.values() if p.kind == kind), key=lambda p: p.id)
 
+    @property
+    def has_sound(self) -> bool:
+        """Whether the study has sound: a clip of a test pair carries audio."""
+        return any(self.clips[c].has_audio for p in self.pairs_of("test") for c in (p.clip_a, p.clip_b))
+
     def held_out_examples(self) -> list[Pair]:
         """Pairs the instructions may show with their answers: the design's example pairs, else
         practice pairs none of whose clips is shown in a test pair; never test material."""
@@ -100,7 +106,8 @@ def load_manifest(stimuli_dir: str | Path) -> Manifest:
             clip = Clip(cid, (root / rel).resolve(), sha, float(c["duration_s"]), int(c["width"]),
                         int(c["height"]), str(c.get("base", "")),
                         {k: float(v) for k, v in (c.get("expressivity") or {}).items()},
-                        None if poster_rel is None else (root / poster_rel).resolve())
+                        None if poster_rel is None else (root / poster_rel).resolve(),
+                        c.get("has_audio") is True)
         except (KeyError, TypeError, ValueError) as e:
             raise ManifestError(f"{where}: missing or malformed field ({e})") from None
         if rel.is_absolute() or not clip.path.is_relative_to(root):

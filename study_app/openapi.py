@@ -83,7 +83,10 @@ def openapi_document() -> dict[str, Any]:
                                   "viewport_width": {"type": "integer", "minimum": 1, "maximum": 100000},
                                   "viewport_height": {"type": "integer", "minimum": 1, "maximum": 100000},
                                   "device_class": {"type": "string", "enum": ["desktop", "tablet", "phone"]},
-                                  "pointer": {"type": "string", "enum": ["fine", "coarse", "none"]}}},
+                                  "pointer": {"type": "string", "enum": ["fine", "coarse", "none"]},
+                                  "audio_heard": {"type": "boolean", "description": "studies with sound: "
+                                                  "the sound check was passed (required true there)"},
+                                  "audio_attempts": {"type": "integer", "minimum": 0, "maximum": 10}}},
             },
         },
         "paths": {

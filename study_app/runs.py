@@ -95,7 +95,7 @@ def create_participant(state: State, body: Any, bearer: str | None, user_agent: 
     ext = _clean(body.get("external_id"), "external_id")
     study_ext = _clean(body.get("study_id"), "study_id")
     session_ext = _clean(body.get("session_id"), "session_id")
-    preflight = validate_preflight(state.cfg, body.get("preflight"))
+    preflight = validate_preflight(state.cfg, body.get("preflight"), state.manifest.has_sound)
     sql, sid = state.sql, state.study_id
 
     def create(cur: Any) -> tuple[int, dict[str, Any]]:
@@ -155,11 +155,14 @@ PREFLIGHT_KEYS: dict[str, tuple[type, Any]] = {
     "viewport_height": (int, (1, 100_000)),
     "device_class": (str, ("desktop", "tablet", "phone")),
     "pointer": (str, ("fine", "coarse", "none")),
+    "audio_heard": (bool, None),          # studies with sound: the beep count was answered right
+    "audio_attempts": (int, (0, 10)),     # sound checks taken (a new random count each time)
 }
 
 
-def validate_preflight(cfg: StudyConfig, value: Any) -> dict[str, Any] | None:
-    """The optional `preflight` object of a join, checked against the study's device rules.
+def validate_preflight(cfg: StudyConfig, value: Any, sound: bool = False) -> dict[str, Any] | None:
+    """The optional `preflight` object of a join, checked against the study's device rules
+    (and, where the study has sound, that the sound check was passed).
 
     The page refuses a failing device before joining; the server repeats the rules on what the
     page reports, so a page out of date cannot let such a run in (it cannot see the device itself).
@@ -184,7 +187,7 @@ def validate_preflight(cfg: StudyConfig, value: Any) -> dict[str, Any] | None:
             raise ApiError(400, "invalid_body", f"preflight.{k} has an invalid value {v!r}")
         out[k] = v
     w, h = out.get("viewport_width"), out.get("viewport_height")
-    if (out.get("saw_motion") is False
+    if (out.get("saw_motion") is False or (sound and out.get("audio_heard") is not True)
             or (cfg.desktop_only and out.get("device_class") in ("tablet", "phone"))
             or (w is not None and w < cfg.min_viewport_width)
             or (h is not None and h < cfg.min_viewport_height)):

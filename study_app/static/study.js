@@ -141,7 +141,60 @@
                   viewport_width: info.viewport_width, viewport_height: info.viewport_height };
     if (pf.firstFrame !== null) { preflight.first_frame_ms = Math.min(600000, pf.firstFrame); }
     $("preflight-video").pause();
-    show("consent");
+    if (study.sound) { showSoundCheck(); } else { show("consent"); }
+  });
+
+  /* Studies with sound: the participant must hear it. A random number of beeps (2-5, made with
+     the Web Audio API, so no asset and no visible cue) is played; the count must be answered
+     right, with up to three tries (a new count each time). Guessing passes one try in four. */
+  var sc = { attempts: 0, count: 0, ctx: null };
+  function showSoundCheck() {
+    $("sound-ask").hidden = true;
+    $("sound-retry").hidden = sc.attempts === 0;
+    show("sound");
+  }
+  $("sound-play").addEventListener("click", function () {
+    var AC = window.AudioContext || window.webkitAudioContext;
+    if (!AC) {
+      message("This study has sound, which this browser cannot play. Please use a recent version of Chrome, " +
+              "Firefox, Edge or Safari.", "Sound is needed");
+      return;
+    }
+    sc.ctx = sc.ctx || new AC();
+    if (sc.ctx.resume) { sc.ctx.resume(); }
+    sc.count = 2 + Math.floor(Math.random() * 4);
+    var t0 = sc.ctx.currentTime + 0.3, gap = 0.5;
+    for (var i = 0; i < sc.count; i++) {
+      var osc = sc.ctx.createOscillator(), gain = sc.ctx.createGain();
+      osc.frequency.value = 660;
+      gain.gain.setValueAtTime(0, t0 + i * gap);
+      gain.gain.linearRampToValueAtTime(0.4, t0 + i * gap + 0.02);
+      gain.gain.linearRampToValueAtTime(0, t0 + i * gap + 0.22);
+      osc.connect(gain); gain.connect(sc.ctx.destination);
+      osc.start(t0 + i * gap); osc.stop(t0 + i * gap + 0.25);
+    }
+    $("sound-play").disabled = true;
+    setTimeout(function () {
+      $("sound-play").disabled = false;
+      $("sound-ask").hidden = false;
+      $("sound-q").focus({ preventScroll: true });
+    }, Math.round((0.3 + sc.count * gap + 0.2) * 1000));
+  });
+  $("sound-choices").addEventListener("click", function (ev) {
+    var btn = ev.target.closest("button[data-count]");
+    if (!btn || !sc.count) { return; }
+    sc.attempts += 1;
+    var right = parseInt(btn.getAttribute("data-count"), 10) === sc.count;
+    sc.count = 0;
+    preflight.audio_attempts = sc.attempts;
+    if (right) { preflight.audio_heard = true; show("consent"); return; }
+    if (sc.attempts >= 3) {
+      preflight.audio_heard = false;
+      message("This study has sound, and the sound check did not succeed. Please turn your sound on " +
+              "(or use headphones) and reload the page to try again.", "Sound is needed");
+      return;
+    }
+    showSoundCheck();
   });
   $("preflight-no").addEventListener("click", function () {
     $("preflight-video").pause();

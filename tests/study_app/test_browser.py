@@ -65,6 +65,16 @@ def pass_preflight(page: Any, tap: bool = False) -> None:
     page.wait_for_selector("#step-consent:not([hidden])")
 
 
+def to_first_trial(page: Any) -> None:
+    """From the opened page through pre-flight, consent, (empty) demographics and instructions."""
+    pass_preflight(page)
+    page.check("#consent-box")
+    page.click("#consent-go")
+    page.click("#demo-go")
+    page.click("#instructions-go")
+    page.wait_for_selector("body[data-step=trial]")
+
+
 def run_participant(page: Any, url: str, app: Any, helpers: Any, reload_after: int | None, shots: bool) -> str:
     page.goto(f"{url}/?PROLIFIC_PID=prolific-abc&STUDY_ID=st1&SESSION_ID=se1")
     pass_preflight(page)
@@ -211,12 +221,7 @@ def test_replay_limit_and_video_did_not_play(browser: Any, served: Any, helpers:
     page = ctx.new_page()
     try:
         page.goto(f"{srv.url}/?PROLIFIC_PID=replayer")
-        pass_preflight(page)
-        page.check("#consent-box")
-        page.click("#consent-go")
-        page.click("#demo-go")
-        page.click("#instructions-go")
-        page.wait_for_selector("body[data-step=trial]")
+        to_first_trial(page)
         assert page.locator("button.option").first.is_disabled()  # not yet watched
         page.wait_for_selector("body[data-answerable]", timeout=20000)
         first = page.get_attribute("body", "data-trial")
@@ -409,12 +414,7 @@ def test_clips_played_off_screen_do_not_count_as_watched(browser: Any, served: A
     page = ctx.new_page()
     try:
         page.goto(f"{srv.url}/?PROLIFIC_PID=offscreen")
-        pass_preflight(page)
-        page.check("#consent-box")
-        page.click("#consent-go")
-        page.click("#demo-go")
-        page.click("#instructions-go")
-        page.wait_for_selector("body[data-step=trial]")
+        to_first_trial(page)
         page.evaluate("""() => { const d = document.createElement('div'); d.id = 'pusher';
                                  d.style.height = '3000px'; document.getElementById('step-trial').prepend(d); }""")
         page.wait_for_function("() => ['video-left', 'video-right'].every(i => document.getElementById(i).ended)",
