@@ -313,6 +313,7 @@ def _manifest(design: Design, clips: dict[ClipSpec, dict[str, Any]], pairs: list
             "sha256": info["sha256"], "duration_s": round(n / settings.fps, 6),
             "fps": settings.fps if settings.fps != int(settings.fps) else int(settings.fps),
             "frames": n, "width": settings.width, "height": settings.height, "base": spec.base,
+            "has_audio": bool((info.get("probe") or {}).get("has_audio")),
             "expressivity": spec.values(), "features": c["features"],
             "render": {"framing": framing, "key": c["key"], "settings": json.loads(settings.key())},
             "gestures": [g.lexeme for g in c["anim"].gestures],

@@ -178,3 +178,27 @@ def test_preview_writes_contact_sheet_and_side_by_side_video(tiny_design: Path,
     assert (info.width, info.height, info.n_frames) == (2 * 96 + 6, 72 + 18, 28)
     res = CliRunner().invoke(stimuli, ["preview", str(out), "no-such-pair"])
     assert res.exit_code == 2 and "unknown pair 'no-such-pair'" in res.output
+
+
+def test_clips_with_speech_are_marked_has_audio(tiny_design: Path, tmp_path: Path) -> None:
+    """`render.speech`: each clip gets its words spoken (espeak-ng) and the manifest says so, which
+    is how the study app knows the study has sound (its pre-flight then checks that sound is heard)."""
+    from dataclasses import replace
+
+    from study_app.manifest import load_manifest
+
+    def speaking(design, spec):  # noqa: ANN001, ANN202 - arm motion with two timed words
+        anim = arm_synth(design, spec)
+        return replace(anim, meta={**anim.meta, "words": [["hello", 0.05, 0.4], ["there", 0.45, 0.9]]})
+
+    text = tiny_design.read_text().replace("tail_s = 0.08", "tail_s = 0.08\nspeech = true")
+    design = tiny_design.with_name("speaking.toml")
+    design.write_text(text)
+    out = tmp_path / "set"
+    build_stimuli(design, out, progress=False, synthesizer=speaking, workers=1)
+    m = read_manifest(out)
+    assert m["clips"] and all(c["has_audio"] is True for c in m["clips"])
+    assert load_manifest(out).has_sound
+    quiet = tmp_path / "quiet"
+    build(tiny_design, quiet)
+    assert not any(c["has_audio"] for c in read_manifest(quiet)["clips"]) and not load_manifest(quiet).has_sound

@@ -326,3 +326,36 @@ def test_join_with_preflight_result(make_app: Any) -> None:
     with app.extensions["gesturelab"].db.reading() as s:
         assert s.get(Participant, r.get_json()["participant_id"]).preflight == good
         assert s.get(Participant, r2.get_json()["participant_id"]).preflight is None
+
+
+def test_a_study_with_sound_requires_the_sound_check_when_a_preflight_is_sent(stimuli_dir: Any, tmp_path: Any,
+                                                                               db_url: str, helpers: Any) -> None:
+    import json
+    import shutil
+
+    from study_app import create_app
+
+    root = tmp_path / "sound"
+    shutil.copytree(stimuli_dir, root)
+    m = json.loads((root / "manifest.json").read_text())
+    for c in m["clips"]:
+        c["has_audio"] = True
+    (root / "manifest.json").write_text(json.dumps(m))
+    app = create_app(helpers.study_config(), stimuli_dir=root, db_url=db_url, testing=True)
+    c = app.test_client()
+    base = {"clip_played": True, "saw_motion": True}
+    r = c.post("/api/v1/participants", json={"consent": True, "preflight": {**base, "audio_heard": False}})
+    assert r.status_code == 422 and r.get_json()["error"] == "preflight_failed"
+    r = c.post("/api/v1/participants", json={"consent": True, "preflight": base})  # no sound check
+    assert r.status_code == 422
+    r = c.post("/api/v1/participants", json={"consent": True, "preflight": {**base, "audio_heard": True,
+                                                                             "audio_attempts": 2}})
+    assert r.status_code == 201
+    r = c.post("/api/v1/participants", json={"consent": True, "preflight": {**base, "audio_attempts": 11}})
+    assert r.status_code == 400
+    app.extensions["gesturelab"].db.dispose()
+    # the same preflight without sound in the study is fine
+    quiet = create_app(helpers.study_config(), stimuli_dir=stimuli_dir, db_url=db_url, testing=True)
+    assert quiet.test_client().post("/api/v1/participants", json={"consent": True, "preflight": base}).status_code == 201
+    assert quiet.test_client().get("/api/v1/study").get_json()["sound"] is False
+    quiet.extensions["gesturelab"].db.dispose()

@@ -558,3 +558,96 @@ def test_video_did_not_play_asks_first_and_gives_the_focus_back(browser: Any, se
             assert s.get(Trial, first).video_failed
     finally:
         ctx.close()
+
+
+# The test's ear: counts the beeps the page schedules (Chromium runs muted here).
+EAR = """(() => { window.__beeps = 0; const C = window.AudioContext; const make = C.prototype.createOscillator;
+  C.prototype.createOscillator = function () { const o = make.call(this); const start = o.start.bind(o);
+    o.start = function (...a) { window.__beeps += 1; return start(...a); }; return o; }; })();"""
+
+
+@pytest.fixture()
+def sound_study(stimuli_dir: Path, tmp_path: Path, db_url: str, helpers: Any) -> Any:
+    """The test stimulus set with every clip marked as carrying sound, served."""
+    import json
+    import shutil
+
+    from study_app import create_app
+    from study_app.serve import start_in_thread, stop
+
+    root = tmp_path / "sound"
+    shutil.copytree(stimuli_dir, root)
+    m = json.loads((root / "manifest.json").read_text())
+    for c in m["clips"]:
+        c["has_audio"] = True
+    (root / "manifest.json").write_text(json.dumps(m))
+    app = create_app(helpers.study_config(), stimuli_dir=root, db_url=db_url, testing=True)
+    import socket
+
+    with socket.socket() as sk:
+        sk.bind(("127.0.0.1", 0))
+        port = sk.getsockname()[1]
+    server = start_in_thread(app, "127.0.0.1", port, threads=4)
+    yield app, f"http://127.0.0.1:{port}"
+    stop(server)
+    app.extensions["gesturelab"].db.dispose()
+
+
+def _to_sound_check(page: Any, url: str, who: str) -> None:
+    page.add_init_script(EAR)
+    page.goto(f"{url}/?PROLIFIC_PID={who}")
+    page.wait_for_selector("#step-preflight:not([hidden])")
+    page.click("#preflight-play")
+    page.wait_for_selector("#preflight-yes:visible", timeout=20000)
+    page.click("#preflight-yes")
+    page.wait_for_selector("#step-sound:not([hidden])")
+    assert page.evaluate("document.activeElement.tagName") == "H2"
+
+
+def _listen(page: Any) -> int:
+    page.evaluate("window.__beeps = 0")
+    page.click("#sound-play")
+    page.wait_for_selector("#sound-ask:not([hidden])", timeout=10000)
+    return int(page.evaluate("window.__beeps"))
+
+
+def test_a_study_with_sound_checks_that_sound_is_heard(browser: Any, sound_study: Any) -> None:
+    """Two wrong counts, then the right one: consent follows and the result is stored; three wrong
+    counts: the participant is told and never joins. A silent study has no sound step (the other
+    browser tests go from the video check straight to consent)."""
+    app, url = sound_study
+    assert app.test_client().get("/api/v1/study").get_json()["sound"] is True
+    ctx = browser.new_context(viewport={"width": 1280, "height": 800})
+    page = ctx.new_page()
+    try:
+        _to_sound_check(page, url, "hears")
+        counts = []
+        for _ in range(2):
+            n = _listen(page)
+            assert 2 <= n <= 5
+            counts.append(n)
+            page.click(f"#sound-choices button[data-count='{2 if n != 2 else 3}']")  # a wrong count
+            page.wait_for_selector("#sound-retry:not([hidden])")
+        n = _listen(page)
+        page.click(f"#sound-choices button[data-count='{n}']")
+        page.wait_for_selector("#step-consent:not([hidden])")
+        page.check("#consent-box")
+        page.click("#consent-go")
+        page.wait_for_selector("#step-demographics:not([hidden])")
+    finally:
+        ctx.close()
+    ctx = browser.new_context(viewport={"width": 1280, "height": 800})
+    page = ctx.new_page()
+    try:
+        _to_sound_check(page, url, "deaf")
+        for _ in range(3):
+            n = _listen(page)
+            page.click(f"#sound-choices button[data-count='{5 if n != 5 else 4}']")
+        page.wait_for_selector("#step-message:not([hidden])")
+        assert "sound check did not succeed" in page.inner_text("#message-text")
+    finally:
+        ctx.close()
+    with app.extensions["gesturelab"].db.reading() as s:
+        joined = {p.external_id: p.preflight for p in s.query(Participant)}
+    assert set(joined) == {"hears"}
+    assert joined["hears"]["audio_heard"] is True and joined["hears"]["audio_attempts"] == 3
