@@ -206,6 +206,8 @@ class AnalysisResult:
             "diagnostics": _jsonable(self.diagnostics.as_dict()),
             "strategies": None if self.strategies is None else {
                 "passed": self.strategies.passed, "lists_balanced": self.strategies.lists_balanced,
+                "systematic": sorted({f"{r['strategy']} {r['criterion']}"
+                                      for _, r in self.strategies.systematic.iterrows()}),
                 "margin": self.strategies.margin, "lists": self.strategies.n_participants,
                 "above_chance": [{k: _num(v) if not isinstance(v, str) else v for k, v in r.items()}
                                  for r in self.strategies.failures[["strategy", "criterion", "chance", "pooled",
@@ -334,9 +336,15 @@ class AnalysisResult:
             b.append(("figure", figs["rt"]))
         if self.strategies is not None:
             st = self.strategies
-            verdict = ("No rule-based answerer beats chance on these trial lists." if st.passed else
-                       "WARNING: a rule-based answerer beats chance on these trial lists: the recognition "
-                       "rates above are confounded with it (see the rows marked False).")
+            if st.passed:
+                verdict = "No rule-based answerer beats chance on these trial lists."
+            elif len(st.systematic):
+                verdict = ("WARNING: a rule-based answerer beats chance pooled over all lists: the recognition "
+                           "rates above are confounded with it (rows with pooled_ok False).")
+            else:
+                verdict = ("Pooled over all lists no rule beats chance, but some single lists let one do so "
+                           "(unbalanced lists, e.g. randomised rather than balanced): participant-level "
+                           "scores are noisier than a balanced design's, the pooled rates are not biased.")
             b += [("h3", "Response strategies on the real trial lists (design confounds)"),
                   ("p", "Each rule answers every test trial of every participant's list without perceiving "
                         "the change (direction rules are given the true dimension). A rule that scores above "

@@ -26,7 +26,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
+from scipy.stats import binomtest
 
+from .recognition import holm
 from .scoring import DIMENSIONS
 
 DEFAULT_MARGIN = 0.05
@@ -116,6 +118,14 @@ class StrategyAudit:
         return self.table[~self.table["passed"]]
 
     @property
+    def systematic(self) -> pd.DataFrame:
+        """Rules beating chance pooled over all lists by more than the margin and more than
+        trial-level chance explains (Holm-adjusted exact binomial p < 0.05): a confound of the
+        design as a whole. Other failures beat chance on single lists (unbalanced lists, e.g.
+        randomised rather than balanced). The launch audit fails on either."""
+        return self.table[~self.table["pooled_ok"] & (self.table["p_holm"] < 0.05)]
+
+    @property
     def lists_balanced(self) -> bool:
         return bool(self.balance["balanced"].all()) if len(self.balance) else True
 
@@ -123,7 +133,8 @@ class StrategyAudit:
         """Plain-text report: verdict, failing (or worst) strategies, the balance table."""
         lines = [f"strategy audit over {self.n_participants} trial lists (margin {self.margin:g}): "
                  + ("PASSED: no strategy beats chance" if self.passed else
-                    f"FAILED: {len(self.failures)} strategy x criterion above chance")]
+                    f"FAILED: {len(self.failures)} strategy x criterion above chance "
+                    f"({len(self.systematic)} pooled over all lists, the rest on single lists)")]
         t = self.table.copy()
         t["excess"] = t[["pooled", "worst"]].max(axis=1) - t["chance"]
         show = self.failures if not self.passed else t.sort_values("excess", ascending=False).head(6)
@@ -232,10 +243,18 @@ def audit_strategies(df: pd.DataFrame, margin: float = DEFAULT_MARGIN) -> Strate
             over = per["mean"].to_numpy() > allowed + 1e-9
             pooled = float(frame["ok"].mean())
             worst_i = int(np.argmax(per["mean"].to_numpy() - allowed))
+            pooled_ok = bool(pooled <= chance + margin + 1e-9)
+            k, n_all = int(frame["ok"].sum()), len(frame)
+            p_pooled = float(binomtest(k, n_all, chance, alternative="greater").pvalue) if 0 < chance < 1 else 1.0
             rows.append({"strategy": s.name, "description": s.description, "criterion": crit, "chance": chance,
                          "pooled": pooled, "worst": float(per["mean"].iloc[worst_i]),
                          "worst_participant": per.index[worst_i], "lists_above": int(over.sum()),
-                         "n_lists": len(per), "passed": bool(pooled <= chance + margin + 1e-9 and not over.any())})
+                         "n_lists": len(per), "pooled_ok": pooled_ok, "p_pooled": p_pooled,
+                         "passed": pooled_ok and not over.any()})
     table = pd.DataFrame(rows, columns=["strategy", "description", "criterion", "chance", "pooled", "worst",
-                                        "worst_participant", "lists_above", "n_lists", "passed"])
+                                        "worst_participant", "lists_above", "n_lists", "pooled_ok", "p_pooled",
+                                        "passed"])
+    # pooled excess that trial-level chance cannot explain (exact binomial, Holm over the rows):
+    # what separates a confounded design from randomised lists in collected data
+    table["p_holm"] = holm(table["p_pooled"].to_numpy()) if len(table) else []
     return StrategyAudit(table, balance_table(tests), margin, int(tests["participant_id"].nunique()), tuple(notes))

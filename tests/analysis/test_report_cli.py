@@ -262,3 +262,33 @@ def test_everyone_excluded_gives_a_report_that_says_so(tmp_path):
     with pytest.raises(NoParticipantLeftError) as exc:
         analyze(df, tmp_path / "api", bootstrap=0)
     assert exc.value.paths["report_html"].is_file()
+
+
+def test_the_report_audits_the_exports_own_trial_lists(report, export, tmp_path):
+    """The simulated export randomises swaps and sides per trial: pooled nothing is biased, but
+    single lists let a rule beat chance; the report says which. An export whose lists each hold
+    one direction (the confound of gesturelab < 0.2) is reported as confounded."""
+    res, out = report
+    for name in ("strategies.csv", "list_balance.csv"):
+        assert (out / name).stat().st_size > 0
+    table = pd.read_csv(out / "strategies.csv")
+    assert {"b_more", "left_more", "unfamiliar_more", "no_difference"} <= set(table["strategy"])
+    summary = json.loads((out / "summary.json").read_text())["strategies"]
+    assert summary["systematic"] == [] and summary["lists_balanced"] is False
+    assert "some single lists" in (out / "report.html").read_text()
+    csv, cfg = export
+    df = pd.read_csv(csv)
+    test = df["kind"] == "test"
+    even = df["participant_id"].str[-1].astype(int) % 2 == 0
+    # every test trial of a participant "+1 as shown" (even ids) or "-1" (odd ids), swaps kept consistent
+    want = pd.Series(1, index=df.index).where(even, -1)
+    flip = test & (df["true_direction"] != want)
+    df.loc[flip, "true_direction"] = want[flip]
+    df.loc[flip, "swapped"] = 1 - df.loc[flip, "swapped"]
+    df.loc[flip, ["clip_a", "clip_b"]] = df.loc[flip, ["clip_b", "clip_a"]].to_numpy()
+    bad = tmp_path / "confounded.csv"
+    df.drop(columns=["correct", "correct_dimension"]).assign(correct="", correct_dimension="").to_csv(bad, index=False)
+    res2 = analyze(bad, tmp_path / "r2", config=cfg, bootstrap=0)
+    assert not res2.strategies.passed
+    row = res2.strategies.table.query("strategy == 'b_more' and criterion == 'direction'").iloc[0]
+    assert row["worst"] == 1.0 and row["lists_above"] > 5
