@@ -24,10 +24,21 @@ from .manifest import read_manifest
 class CheckReport:
     clip_problems: list[str] = field(default_factory=list)
     pair_results: dict[str, dict[str, Any]] = field(default_factory=dict)
+    kinds: dict[str, str] = field(default_factory=dict)  # pair id -> kind
 
     @property
     def failed_pairs(self) -> list[str]:
-        return [pid for pid, r in self.pair_results.items() if not r["passed"]]
+        """Failing test, catch and practice pairs: the set does not test what it claims."""
+        return [pid for pid, r in self.pair_results.items()
+                if not r["passed"] and self.kinds.get(pid) != "example"]
+
+    @property
+    def dropped_examples(self) -> list[str]:
+        """Failing example pairs: not shown in the instructions (an example that also moves another
+        dimension's feature would teach the wrong cue), but no reason to fail the set; the study
+        app shows that dimension's other example reversed instead."""
+        return [pid for pid, r in self.pair_results.items()
+                if not r["passed"] and self.kinds.get(pid) == "example"]
 
     @property
     def passed(self) -> bool:
@@ -38,6 +49,10 @@ class CheckReport:
         for pid in self.failed_pairs:
             out.extend(f"pair {pid}: {r}" for r in self.pair_results[pid]["reasons"])
         return out
+
+    def warnings(self) -> list[str]:
+        return [f"example {pid} is not shown: {'; '.join(self.pair_results[pid]['reasons'])}"
+                for pid in self.dropped_examples]
 
 
 def relative_change(lo: float, hi: float) -> float:
@@ -160,6 +175,7 @@ def check_stimuli(out_dir: str | Path, manifest: dict[str, Any] | None = None,
         claims = dict(load_profile(m["profile"]).claims)
     config = m.get("checks_config") or {}
     for p in m["pairs"]:
+        report.kinds[p["id"]] = p.get("kind", "")
         a, b = clips.get(p["clip_a"]), clips.get(p["clip_b"])
         if a is None or b is None:
             report.pair_results[p["id"]] = {"passed": False, "reasons": ["unknown clip id"]}
@@ -176,5 +192,5 @@ def mark_manifest(out_dir: str | Path, report: CheckReport) -> None:
     for p in m["pairs"]:
         p["check"] = report.pair_results.get(p["id"], {"passed": False, "reasons": ["not checked"]})
     m["check"] = {"passed": report.passed, "clip_problems": report.clip_problems,
-                  "failed_pairs": report.failed_pairs}
+                  "failed_pairs": report.failed_pairs, "dropped_examples": report.dropped_examples}
     write_manifest(out_dir, m)

@@ -49,7 +49,7 @@ def build(design: Path, out_dir: Path, workers: int | None, scheduler: str | Non
         click.echo(f"  {len(report.reconciled)} pairs not listed: they repeat another pair's clips "
                    f"reversed (one pair is kept and shown in both orders), e.g. "
                    f"{report.reconciled[0][1]} = {report.reconciled[0][0]}")
-    for w in report.warnings:
+    for w in report.warnings + (report.check.warnings() if report.check is not None else []):
         click.echo(f"warning: {w}", err=True)
     if not report.passed and report.check is not None:
         for line in report.check.lines():
@@ -74,8 +74,12 @@ def check(out_dir: Path, mark: bool) -> None:
         click.echo(f"error: {e}", err=True)
         sys.exit(2)
     n = len(report.pair_results)
+    for w in report.warnings():
+        click.echo(f"warning: {w}", err=True)
     if report.passed:
-        click.echo(f"{out_dir}: all checks passed ({n} pairs)")
+        click.echo(f"{out_dir}: all checks passed ({n} pairs"
+                   + (f"; {len(report.dropped_examples)} examples not shown" if report.dropped_examples else "")
+                   + ")")
         return
     for line in report.lines():
         click.echo(f"FAIL {line}", err=True)

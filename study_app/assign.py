@@ -264,8 +264,17 @@ def plan_trials(cfg: StudyConfig, manifest: Manifest, slot: int, seed: int) -> l
     """The whole trial list of the participant in `slot` (deterministic in slot and seed)."""
     rng = random.Random(seed)
     out: list[PlannedTrial] = []
-    practice_pool = manifest.pairs_of("practice") or manifest.pairs_of("example")
-    n_practice = cfg.practice_trials if practice_pool else 0
+    # practice pairs, topped up with example pairs (held out as well) when some failed their check;
+    # never two practice trials on the same clips
+    practice_pool = manifest.pairs_of("practice")
+    have = {frozenset((p.clip_a, p.clip_b)) for p in practice_pool}
+    for p in manifest.pairs_of("example"):
+        if len(practice_pool) >= cfg.practice_trials:
+            break
+        if frozenset((p.clip_a, p.clip_b)) not in have:
+            practice_pool.append(p)
+            have.add(frozenset((p.clip_a, p.clip_b)))
+    n_practice = min(cfg.practice_trials, len(practice_pool))
     start = slot % 2
     for i in range(n_practice):
         p = practice_pool[(slot * cfg.practice_trials + i) % len(practice_pool)]

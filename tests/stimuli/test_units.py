@@ -127,3 +127,15 @@ def test_pad_holds_first_and_last_pose() -> None:
                                                                       rot_z(0.3))
     with pytest.raises(ValueError):
         pad(a, 2, 4)
+
+
+def test_a_failing_example_is_dropped_not_a_failed_set() -> None:
+    from stimuli.check import CheckReport
+
+    r = CheckReport(pair_results={"example-h-pwr-down-1": {"passed": False, "reasons": ["pwr should move"]},
+                                  "g-spc-up-1": {"passed": True, "reasons": []}},
+                    kinds={"example-h-pwr-down-1": "example", "g-spc-up-1": "test"})
+    assert r.passed and r.failed_pairs == [] and r.dropped_examples == ["example-h-pwr-down-1"]
+    assert r.warnings() == ["example example-h-pwr-down-1 is not shown: pwr should move"]
+    r.pair_results["g-spc-up-1"] = {"passed": False, "reasons": ["identical"]}
+    assert not r.passed and r.failed_pairs == ["g-spc-up-1"]

@@ -255,3 +255,19 @@ def test_attention_trials_ask_for_a_real_option_and_repeat_no_trial(smoke_like) 
             assert t.true_dimension is None and t.clip_a == t.clip_b
         kinds = [t.kind for t in trials]
         assert kinds[:2] == ["practice", "practice"] and kinds[2] == "test" and kinds[-1] == "test"
+
+
+def test_practice_is_topped_up_from_examples_without_repeating_clips(tmp_path: Path) -> None:
+    m = load_manifest(write_manifest(tmp_path, 2, (1.0,), practice=0))
+    practice_ids = [p.id for p in m.pairs_of("practice")]
+    # make the held-out base's pairs examples, keep one as the only practice pair
+    data = json.loads((tmp_path / "manifest.json").read_text())
+    for p in data["pairs"]:
+        if p["kind"] == "practice":
+            p["kind"] = "example" if p["id"] != practice_ids[0] else "practice"
+    (tmp_path / "manifest.json").write_text(json.dumps(data))
+    m = load_manifest(tmp_path)
+    cfg = parse_config({"study": {"practice_trials": 4}})
+    for slot in range(8):
+        practice = [t for t in plan_trials(cfg, m, slot, slot) if t.kind == "practice"]
+        assert len(practice) == 4 and len({frozenset((t.clip_a, t.clip_b)) for t in practice}) == 4
