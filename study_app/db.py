@@ -38,6 +38,10 @@ MIGRATIONS: dict[int, list[str]] = {
         "ALTER TABLE responses ADD COLUMN rt_shown_ms INTEGER",
         "ALTER TABLE responses ADD COLUMN visible_a FLOAT",
         "ALTER TABLE responses ADD COLUMN visible_b FLOAT"],
+    # v3: shared limits and revocable sessions (issue 10); login_attempts comes from create_all
+    3: ["ALTER TABLE participants ADD COLUMN address_hash VARCHAR(64)",
+        "CREATE INDEX IF NOT EXISTS ix_participants_address_hash ON participants (address_hash)",
+        "ALTER TABLE admins ADD COLUMN session_generation INTEGER NOT NULL DEFAULT 0"],
 }
 
 

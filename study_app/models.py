@@ -23,7 +23,7 @@ from sqlalchemy import (
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 
 
 def utcnow() -> datetime:
@@ -73,6 +73,7 @@ class Participant(Base):
     questionnaire: Mapped[dict | None] = mapped_column(JSON)
     user_agent: Mapped[str | None] = mapped_column(String(512))
     preflight: Mapped[dict | None] = mapped_column(JSON)           # v2: the pre-flight check's result
+    address_hash: Mapped[str | None] = mapped_column(String(64), index=True)  # v3: keyed hash of the joining address
     trials: Mapped[list[Trial]] = relationship(back_populates="participant", order_by="Trial.index")
 
 
@@ -127,3 +128,14 @@ class Admin(Base):
     username: Mapped[str] = mapped_column(String(64), primary_key=True)
     password_hash: Mapped[str] = mapped_column(String(256))
     updated_at: Mapped[datetime] = mapped_column(DateTime, default=utcnow)
+    # v3: bumped by log-out and password change; a session cookie of an older generation is void
+    session_generation: Mapped[int] = mapped_column(Integer, default=0, server_default="0")
+
+
+class LoginAttempt(Base):
+    """v3: failed researcher log-ins, shared by every server process (the rate limit's state)."""
+
+    __tablename__ = "login_attempts"
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    key: Mapped[str] = mapped_column(String(128), index=True)      # account and address
+    attempted_at: Mapped[datetime] = mapped_column(DateTime, default=utcnow, index=True)

@@ -119,8 +119,10 @@ def test_version_1_database_upgrades_in_place(db_url: str, stimuli_dir: Path, he
     pid, auth = helpers.new_participant(client)
     app.extensions["gesturelab"].db.dispose()
     eng = create_engine(db_url)
-    added = [stmt.split()[2:6:3] for stmt in MIGRATIONS[2]]  # [table, column]
+    added = [stmt.split()[2:6:3] for v in (2, 3) for stmt in MIGRATIONS[v] if " ADD COLUMN " in stmt]
     with eng.begin() as c:  # make it a version-1 database again
+        c.execute(text("DROP INDEX IF EXISTS ix_participants_address_hash"))
+        c.execute(text("DROP TABLE login_attempts"))
         for table, column in added:
             c.execute(text(f"ALTER TABLE {table} DROP COLUMN {column}"))
         c.execute(text("DELETE FROM schema_version"))
@@ -132,8 +134,9 @@ def test_version_1_database_upgrades_in_place(db_url: str, stimuli_dir: Path, he
     eng = create_engine(db_url)
     for table, column in added:
         assert column in {x["name"] for x in inspect(eng).get_columns(table)}
+    assert "login_attempts" in inspect(eng).get_table_names()
     with eng.connect() as c:
-        assert c.execute(text("select max(version) from schema_version")).scalar() == SCHEMA_VERSION == 2
+        assert c.execute(text("select max(version) from schema_version")).scalar() == SCHEMA_VERSION == 3
         assert c.execute(text("select count(*) from trials")).scalar() == n_trials > 0
     # the upgraded database works: the old participant continues
     r = app2.test_client().get(f"/api/v1/participants/{pid}/next", headers=auth)
