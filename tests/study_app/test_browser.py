@@ -567,8 +567,11 @@ EAR = """(() => { window.__beeps = 0; const C = window.AudioContext; const make 
 
 
 @pytest.fixture()
-def sound_study(stimuli_dir: Path, tmp_path: Path, db_url: str, helpers: Any) -> Any:
-    """The test stimulus set with every clip marked as carrying sound, served."""
+def sound_study(stimuli_dir: Path, tmp_path: Path, helpers: Any) -> Any:
+    """The test stimulus set with every clip marked as carrying sound, served (on SQLite only: the
+    page's sound check does not touch the database; the server's rule is tested on both in
+    test_api.py)."""
+    db_url = f"sqlite:///{tmp_path / 'sound.db'}"
     import json
     import shutil
 
