@@ -95,7 +95,9 @@ def create_app(config: Mapping[str, Any] | str | Path | StudyConfig | None = Non
         # request.remote_addr becomes the client the last `proxies` hops saw: the login limiter
         # keys on it. Never on by default: without a proxy anyone could forge X-Forwarded-For.
         app.wsgi_app = ProxyFix(app.wsgi_app, x_for=proxies, x_proto=proxies)  # type: ignore[method-assign]
-    app.extensions["gesturelab"] = runs.State(cfg=cfg, manifest=manifest, db=db, study_id=study_id)
+    app.extensions["gesturelab"] = runs.State(
+        cfg=cfg, manifest=manifest, db=db, study_id=study_id,
+        address_key=runs.address_key(db, study_id, os.environ.get("GESTURELAB_SECRET_KEY")))
     security.install(app)
     app.register_blueprint(api.bp)
     app.register_blueprint(clips.bp)

@@ -5,6 +5,8 @@ Views are thin: parsing, auth header and status codes here; the logic lives in `
 
 from __future__ import annotations
 
+import json
+import re
 from typing import Any
 
 from flask import Blueprint, current_app, jsonify, request
@@ -27,21 +29,116 @@ def bearer() -> str | None:
     return None
 
 
-def body() -> Any:
-    """The JSON body; malformed JSON or a wrong content type is a 400 with the parser's reason."""
-    if not request.content_length:
+MAX_DEPTH = 32
+"""Deepest nesting of arrays/objects a body may have: real bodies have 2 levels; Python's json
+recurses per level (a 40 KB body of brackets exhausted the stack as a 500)."""
+_STRINGS = re.compile(r'"(?:[^"\\]|\\.)*"')
+_BRACKETS = re.compile(r"[\[\]{}]")
+_PATH_PARAM = re.compile(r"[A-Za-z0-9_-]{1,64}")
+
+
+def _too_deep(text: str) -> bool:
+    """Whether `text` nests arrays/objects deeper than MAX_DEPTH (brackets inside strings aside)."""
+    depth = 0
+    for m in _BRACKETS.finditer(_STRINGS.sub("", text)):
+        depth += 1 if m.group() in "[{" else -1
+        if depth > MAX_DEPTH:
+            return True
+    return False
+
+
+def _no_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not a JSON number")
+
+
+def check_strings(value: Any, where: str = "") -> None:
+    """Every string of a parsed body (keys too) must be valid Unicode text without NUL.
+
+    JSON's \\ud800 escapes decode to lone surrogates, which no database can store (UTF-8 cannot
+    encode them: a 500 in the hot-path SQL) and PostgreSQL refuses NUL in text: both are refused
+    here, naming the field, before anything is stored."""
+    if isinstance(value, str):
+        if "\x00" in value:
+            raise ApiError(400, "invalid_body", f"{where or 'body'} contains a NUL character")
+        try:
+            value.encode("utf-8")
+        except UnicodeEncodeError:
+            raise ApiError(400, "invalid_body", f"{where or 'body'} is not valid Unicode text "
+                           "(a lone surrogate \\ud800-\\udfff)") from None
+    elif isinstance(value, dict):
+        for k, v in value.items():
+            check_strings(k, f"{where}.<key>" if where else "<key>")
+            check_strings(v, f"{where}.{k}" if where else str(k))
+    elif isinstance(value, list):
+        for i, v in enumerate(value):
+            check_strings(v, f"{where}[{i}]")
+
+
+def read_json() -> Any:
+    """The JSON body, bounded: at most MAX_CONTENT_LENGTH bytes (413), chunked or not, valid
+    UTF-8 JSON without NaN/Infinity nested at most MAX_DEPTH deep (400 malformed_json), of
+    application/json (415), with clean strings (400 invalid_body). No body at all is {}."""
+    chunked = "chunked" in request.headers.get("Transfer-Encoding", "").lower()
+    if not request.content_length and not chunked:
         return {}
+    if chunked and not request.environ.get("wsgi.input_terminated"):
+        # the server did not de-chunk the body: it cannot be read to its end, so refuse it
+        raise ApiError(411, "length_required", "send the body with a Content-Length")
     if not request.is_json:
         raise ApiError(415, "unsupported_media_type", "send the body as application/json")
-    data = request.get_json(silent=True)
-    if data is None:
-        raise ApiError(400, "malformed_json", "the request body is not valid JSON")
+    raw = request.get_data(cache=True)  # werkzeug enforces MAX_CONTENT_LENGTH on chunked bodies too: 413
+    limit = current_app.config.get("MAX_CONTENT_LENGTH")
+    if limit is not None and len(raw) > limit:
+        raise ApiError(413, "request_entity_too_large", f"the body is larger than {limit} bytes")
+    if not raw:
+        return {}
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ApiError(400, "malformed_json", f"the request body is not UTF-8 ({e.reason} at byte {e.start})") from None
+    if _too_deep(text):
+        raise ApiError(400, "malformed_json", f"the request body nests deeper than {MAX_DEPTH} levels")
+    try:
+        data = json.loads(text, parse_constant=_no_constant)
+    except (ValueError, RecursionError) as e:  # JSONDecodeError is a ValueError; so are 5000-digit ints
+        raise ApiError(400, "malformed_json", f"the request body is not valid JSON: {str(e)[:120]}") from None
+    check_strings(data)
     return data
+
+
+class Body:
+    """A request body read up front but judged later: authenticated endpoints check the token
+    first (401), then the body (400/413/415/422), as clients and the OpenAPI document expect."""
+
+    def __init__(self) -> None:
+        try:
+            self.value, self.error = read_json(), None
+        except ApiError as e:
+            self.value, self.error = None, e
+
+    def __call__(self) -> Any:
+        if self.error is not None:
+            raise self.error
+        return self.value
+
+
+def body() -> Any:
+    """The JSON body of an unauthenticated endpoint (errors raised at once)."""
+    return read_json()
+
+
+@bp.url_value_preprocessor
+def _path_ids(endpoint: str | None, values: dict[str, Any] | None) -> None:
+    """Participant and trial ids are short hex: anything else (NUL, surrogates, 10 KB) is not found."""
+    for k, v in (values or {}).items():
+        if k.endswith("_id") and not _PATH_PARAM.fullmatch(str(v)):
+            raise ApiError(404, "not_found", f"no such {k.removesuffix('_id')}")
 
 
 @bp.post("/participants")
 def create_participant():  # type: ignore[no-untyped-def]
-    status, payload = runs.create_participant(state(), body(), bearer(), request.headers.get("User-Agent"))
+    status, payload = runs.create_participant(state(), body(), bearer(), request.headers.get("User-Agent"),
+                                           request.remote_addr)
     return jsonify(payload), status
 
 
@@ -57,23 +154,23 @@ def next_trial(participant_id: str):  # type: ignore[no-untyped-def]
 
 @bp.post("/participants/<participant_id>/demographics")
 def demographics(participant_id: str):  # type: ignore[no-untyped-def]
-    return jsonify(runs.save_form(state(), bearer(), participant_id, "demographics", body()))
+    return jsonify(runs.save_form(state(), bearer(), participant_id, "demographics", Body()))
 
 
 @bp.post("/participants/<participant_id>/questionnaire")
 def questionnaire(participant_id: str):  # type: ignore[no-untyped-def]
-    return jsonify(runs.save_form(state(), bearer(), participant_id, "questionnaire", body()))
+    return jsonify(runs.save_form(state(), bearer(), participant_id, "questionnaire", Body()))
 
 
 @bp.post("/trials/<trial_id>/response")
 def response(trial_id: str):  # type: ignore[no-untyped-def]
-    status, payload = runs.submit_response(state(), bearer(), trial_id, body())
+    status, payload = runs.submit_response(state(), bearer(), trial_id, Body())
     return jsonify(payload), status
 
 
 @bp.post("/trials/<trial_id>/video-failed")
 def video_failed(trial_id: str):  # type: ignore[no-untyped-def]
-    return jsonify(runs.report_video_failure(state(), bearer(), trial_id, body()))
+    return jsonify(runs.report_video_failure(state(), bearer(), trial_id, Body()))
 
 
 @bp.get("/trials/<trial_id>/oracle")

@@ -103,6 +103,10 @@ class StudyConfig:
     redirect_url: str | None = None
     reservation_timeout_min: float = 60.0
     max_video_failures: int = 3
+    # new runs per client address (keyed hash) within join_window_hours; 0 = no limit. 50 lets a
+    # lab's participants share one NAT address but stops one client taking the whole design.
+    max_joins_per_address: int = 50
+    join_window_hours: float = 24.0
     allow_bots: bool = False
     # pre-flight device rules (checked by the page before joining; see docs/study-config.md)
     desktop_only: bool = False
@@ -156,6 +160,8 @@ _SCALARS: dict[str, tuple[type | tuple[type, ...], Any]] = {
     "redirect_url": (str, lambda v: v.startswith(("https://", "http://"))),
     "reservation_timeout_min": ((int, float), lambda v: 0 < v <= 7 * 24 * 60),
     "max_video_failures": (int, lambda v: 0 <= v <= 100),
+    "max_joins_per_address": (int, lambda v: 0 <= v <= 1_000_000),
+    "join_window_hours": ((int, float), lambda v: 0 < v <= 24 * 366),
     "allow_bots": (bool, None),
     "desktop_only": (bool, None),
     "min_viewport_width": (int, lambda v: 0 <= v <= 10000),
@@ -239,8 +245,9 @@ def parse_config(data: Mapping[str, Any], *, source: str = "<config>", text: str
     if "stimuli" in kw:
         p = Path(kw["stimuli"])
         kw["stimuli"] = p if p.is_absolute() or base_dir is None else (base_dir / p)
-    if "reservation_timeout_min" in kw:
-        kw["reservation_timeout_min"] = float(kw["reservation_timeout_min"])
+    for k in ("reservation_timeout_min", "join_window_hours"):
+        if k in kw:
+            kw[k] = float(kw[k])
     texts = dict(DEFAULT_TEXTS)
     for key, value in data.get("texts", {}).items():
         if key not in DEFAULT_TEXTS:

@@ -160,7 +160,11 @@ _FIRST_FREE = case((~exists().where(_P.c.study_id == _sid, _P.c.held_slot == _0)
 HELD_AND_FIRST_FREE = select(_COUNT_HELD.label("held"), _FIRST_FREE.label("first_free"))
 _PARTICIPANT_COLUMNS = ("id", "study_id", "external_id", "study_ext", "session_ext", "token_hash", "seed", "slot",
                         "held_slot", "status", "n_options", "created_at", "last_seen_at", "reserved_until",
-                        "user_agent", "preflight")
+                        "user_agent", "preflight", "address_hash")
+# The join limit per client address: runs started from one (hashed) address since an instant.
+JOINS_FROM_ADDRESS = select(func.count(), func.min(_P.c.created_at)).where(
+    _P.c.study_id == _sid, _P.c.address_hash == bindparam("address_hash", type_=String()),
+    _P.c.created_at >= bindparam("since", type_=DateTime()))
 INSERT_PARTICIPANT = insert(_P).values(
     **{c: bindparam(f"v_{c}", type_=_P.c[c].type) for c in _PARTICIPANT_COLUMNS})
 TRIAL_COLUMNS = ("id", "participant_id", "index", "kind", "pair_id", "base", "swapped", "left_role", "clip_a",
@@ -186,5 +190,6 @@ class Statements:
         self.lock_study = prepare(LOCK_STUDY, dialect)
         self.expire_reservations = prepare(EXPIRE_RESERVATIONS, dialect)
         self.held_and_first_free = prepare(HELD_AND_FIRST_FREE, dialect)
+        self.joins_from_address = prepare(JOINS_FROM_ADDRESS, dialect)
         self.insert_participant = prepare(INSERT_PARTICIPANT, dialect)
         self.insert_trial = prepare(INSERT_TRIAL, dialect)

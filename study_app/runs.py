@@ -7,6 +7,8 @@ Errors are raised as `ApiError` with the HTTP status the API returns.
 
 from __future__ import annotations
 
+import hashlib
+import hmac
 import secrets
 from dataclasses import dataclass, field
 from datetime import datetime, timedelta
@@ -15,7 +17,7 @@ from typing import Any, NamedTuple
 from sqlalchemy import func, select, update
 from sqlalchemy.orm import Session
 
-from . import hotsql
+from . import hotsql, schemas
 from .assign import plan_trials
 from .config import StudyConfig
 from .db import Database
@@ -38,6 +40,7 @@ class State:
     options_json: list[dict[str, Any]] = field(init=False, repr=False)
     clips_json: dict[tuple[str, str], dict[str, Any]] = field(init=False, repr=False)
     sql: hotsql.Statements = field(init=False, repr=False)  # the hot path's prepared statements
+    address_key: bytes = b""  # keys participants.address_hash (see address_key)
 
     def __post_init__(self) -> None:
         self.sql = hotsql.Statements(self.db.engine.dialect)
@@ -67,6 +70,33 @@ def ensure_study(db: Database, name: str) -> int:
         return int(sid)
 
 
+def address_key(db: Database, study_id: int, secret: str | None) -> bytes:
+    """The HMAC key of participants.address_hash, the same in every process and after restarts.
+
+    It is derived from $GESTURELAB_SECRET_KEY (`secret`) when that is set, which a leaked
+    database does not contain, so its hashes cannot be reversed by trying all 2**32 IPv4
+    addresses; without it, from the study's name and creation time alone (still stable across
+    processes and restarts, still no raw address stored, but reversible by whoever holds the
+    database). Deployments with several processes set the secret anyway (sessions need it)."""
+    with db.reading() as s:
+        name, created = s.execute(select(Study.name, Study.created_at).where(Study.id == study_id)).one()
+    salt = f"gesturelab address hash v1\n{name}\n{created.isoformat() if created else ''}".encode()
+    return hmac.new((secret or "").encode("utf-8"), salt, hashlib.sha256).digest()
+
+
+def hash_address(key: bytes, address: str | None) -> str | None:
+    """HMAC-SHA256 of a client address (hex, 64 characters); None without an address."""
+    if not address:
+        return None
+    return hmac.new(key, address.encode("utf-8", "replace"), hashlib.sha256).hexdigest()
+
+
+def _payload(body: Any) -> Any:
+    """The parsed body: the API passes a callable (api.Body) that raises its parse error only
+    when asked, so authenticated endpoints answer 401 before judging the body."""
+    return body() if callable(body) else body
+
+
 def is_paused(state: State) -> bool:
     with state.db.reading() as s:
         return bool(s.scalar(select(Study.paused).where(Study.id == state.study_id)))
@@ -85,18 +115,21 @@ def _clean(value: Any, name: str, limit: int = 128) -> str | None:
     return value
 
 
-def create_participant(state: State, body: Any, bearer: str | None, user_agent: str | None
-                       ) -> tuple[int, dict[str, Any]]:
-    """POST /participants: (status, payload). Same external id again: resume (own token) or 409."""
-    if not isinstance(body, dict):
-        raise ApiError(400, "invalid_body", "expected a JSON object")
-    if body.get("consent") is not True:
-        raise ApiError(422, "consent_required", "consent must be true to take part")
+def create_participant(state: State, body: Any, bearer: str | None, user_agent: str | None,
+                       address: str | None = None) -> tuple[int, dict[str, Any]]:
+    """POST /participants: (status, payload). Same external id again: resume (own token) or 409.
+
+    New runs from one client `address` are limited to [study] max_joins_per_address per
+    join_window_hours (429), counted in the database so every server process shares the count."""
+    body = schemas.validate("Join", _payload(body))
     ext = _clean(body.get("external_id"), "external_id")
     study_ext = _clean(body.get("study_id"), "study_id")
     session_ext = _clean(body.get("session_id"), "session_id")
     preflight = validate_preflight(state.cfg, body.get("preflight"), state.manifest.has_sound)
     sql, sid = state.sql, state.study_id
+    addr = hash_address(state.address_key, address)
+    limit, window = state.cfg.max_joins_per_address, timedelta(hours=state.cfg.join_window_hours)
+    agent = (user_agent or "").replace("\x00", "")[:512] or None
 
     def create(cur: Any) -> tuple[int, dict[str, Any]]:
         # Only what picks the design row runs under the study lock (from lock_study to the
@@ -115,6 +148,15 @@ def create_participant(state: State, body: Any, bearer: str | None, user_agent: 
             raise ApiError(503, "paused", "the study is paused; please try again later")
         sql.expire_reservations.run(cur, {"study_id": sid, "active": "active", "now": now,
                                           "v_abandoned": "abandoned", "v_none": None})
+        if limit and addr is not None:
+            n, oldest = sql.joins_from_address.run(cur, {"study_id": sid, "address_hash": addr,
+                                                          "since": now - window}).fetchone()
+            if n >= limit:
+                wait = max(1, int(((_as_datetime(oldest) or now) + window - now).total_seconds()) + 1)
+                raise ApiError(429, "too_many_joins",
+                               f"{n} runs were started from this network address in the last "
+                               f"{state.cfg.join_window_hours:g} h (the study allows {limit}); "
+                               "try again later", headers={"Retry-After": str(wait)})
         held, first_free = sql.held_and_first_free.run(cur, {"study_id": sid}).fetchone()
         if held >= state.cfg.target_participants:
             raise ApiError(503, "study_full", "the study has all the participants it needs")
@@ -126,7 +168,7 @@ def create_participant(state: State, body: Any, bearer: str | None, user_agent: 
             "v_session_ext": session_ext, "v_token_hash": hash_token(token), "v_seed": seed, "v_slot": slot,
             "v_held_slot": slot, "v_status": "active", "v_n_options": state.cfg.n_options, "v_created_at": now,
             "v_last_seen_at": now, "v_reserved_until": now + state.timeout,
-            "v_user_agent": (user_agent or "")[:512] or None, "v_preflight": preflight})
+            "v_user_agent": agent, "v_preflight": preflight, "v_address_hash": addr})
         sql.insert_trial.run_many(cur, [
             {"v_id": secrets.token_hex(10), "v_participant_id": pid, "v_index": i, "v_kind": t.kind,
              "v_pair_id": t.pair_id, "v_base": t.base, "v_swapped": t.swapped, "v_left_role": t.left_role,
@@ -144,6 +186,13 @@ def create_participant(state: State, body: Any, bearer: str | None, user_agent: 
         except state.db.integrity_errors:
             continue  # the same external id joined meanwhile (looked up before the lock): look again
     raise ApiError(503, "busy", "could not reserve a place in the design; please retry")
+
+
+def _as_datetime(v: Any) -> datetime | None:
+    """A DB-API timestamp (SQLite hands aggregate results back as text)."""
+    if v is None or isinstance(v, datetime):
+        return v
+    return datetime.fromisoformat(str(v))
 
 
 # The pre-flight check's result as the page sends it with the join (known keys only, bounded).
@@ -374,8 +423,8 @@ def _int(body: dict[str, Any], key: str, lo: int, hi: int, required: bool = Fals
 
 
 def validate_answer(cfg: StudyConfig, body: Any) -> dict[str, Any]:
-    if not isinstance(body, dict):
-        raise ApiError(400, "invalid_body", "expected a JSON object")
+    """An answer body: the shared schema (schemas.ANSWER), then what depends on the study."""
+    body = schemas.validate("Answer", body)
     dim, direction = body.get("dimension", "missing"), body.get("direction", "missing")
     if dim == "missing" or direction == "missing":
         raise ApiError(400, "invalid_body", "dimension and direction are required (null = no difference)")
@@ -444,13 +493,15 @@ def submit_response(state: State, bearer: str | None, trial_id: str, body: Any) 
     and, on the last trial, completes the run. Keeping the locked section short is what lets many
     server threads share one SQLite file (bench/app.py).
     """
-    answer = validate_answer(state.cfg, body)
-    values = {f"v_{k}": answer[k] for k in hotsql.ANSWER_COLUMNS}
+    answer: dict[str, Any] | None = None
     sql = state.sql
     for _attempt in range(5):
         now = utcnow()
         with state.db.read_cursor() as cur:
             p, trials = _auth_core(cur, state, bearer, now)
+        if answer is None:  # after the token (401 first), once
+            answer = validate_answer(state.cfg, _payload(body))
+            values = {f"v_{k}": answer[k] for k in hotsql.ANSWER_COLUMNS}
         if p.status == "returned":
             raise ApiError(409, "returned", "this run was returned and cannot continue")
         t = next((x for x in trials if x.id == trial_id), None)
@@ -504,11 +555,9 @@ def _feedback(state: State, t: Any, answer: dict[str, Any]) -> dict[str, Any]:
 
 def report_video_failure(state: State, bearer: str | None, trial_id: str, body: Any) -> dict[str, Any]:
     """Mark the trial failed (not the participant's fault) and append a replacement if allowed."""
-    detail = body.get("detail") if isinstance(body, dict) else None
-    if detail is not None and (not isinstance(detail, str) or len(detail) > 500):
-        raise ApiError(400, "invalid_body", "detail must be a string of at most 500 characters")
     with state.db.writing() as s:
         p = authenticate(state, s, bearer)
+        schemas.validate("VideoFailed", _payload(body))
         t = _own_trial(state, s, p, trial_id)
         if t.video_failed:
             rep = s.scalar(select(Trial.id).where(Trial.replaces == t.id))
@@ -574,9 +623,10 @@ def _validate_form(body: Any, spec: dict[str, tuple[type, int, int]]) -> dict[st
 
 
 def save_form(state: State, bearer: str | None, participant_id: str, which: str, body: Any) -> dict[str, Any]:
-    data = _validate_form(body, DEMOGRAPHIC_KEYS if which == "demographics" else QUESTIONNAIRE_KEYS)
     with state.db.writing() as s:
         p = own(state, s, bearer, participant_id)
+        raw = schemas.validate("Demographics" if which == "demographics" else "Questionnaire", _payload(body))
+        data = _validate_form(raw, DEMOGRAPHIC_KEYS if which == "demographics" else QUESTIONNAIRE_KEYS)
         _touch(s, state, p, utcnow())
         setattr(p, which, data)
     return {"stored": True}

@@ -35,9 +35,10 @@ def hash_token(token: str) -> str:
 class ApiError(Exception):
     """Raised by views; rendered as {"error", "detail"} with the status code."""
 
-    def __init__(self, status: int, error: str, detail: str) -> None:
+    def __init__(self, status: int, error: str, detail: str, headers: dict[str, str] | None = None) -> None:
         super().__init__(detail)
         self.status, self.error, self.detail = status, error, detail
+        self.headers = dict(headers or {})  # e.g. Retry-After of a 429
 
 
 def login_key(username: str, address: str | None) -> str:
@@ -131,7 +132,7 @@ def install(app: Flask) -> None:
 
     @app.errorhandler(ApiError)
     def _api_error(e: ApiError):  # type: ignore[no-untyped-def]
-        return jsonify(error=e.error, detail=e.detail), e.status
+        return jsonify(error=e.error, detail=e.detail), e.status, e.headers
 
     @app.errorhandler(HTTPException)
     def _http_error(e: HTTPException):  # type: ignore[no-untyped-def]
@@ -139,5 +140,9 @@ def install(app: Flask) -> None:
         if request.path.startswith("/api/") or request.accept_mimetypes.best == "application/json":
             resp = jsonify(error=name, detail=e.description or e.name)
             resp.status_code = e.code or 500
+            # keep what the exception says about itself: Allow of a 405 (RFC 9110), Retry-After...
+            for k, v in e.get_headers():
+                if k.lower() != "content-type":
+                    resp.headers[k] = v
             return resp
         return e
