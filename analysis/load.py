@@ -54,6 +54,14 @@ OPTIONAL_TEXT: tuple[str, ...] = (
 """Free-text columns (``preflight`` is the pre-flight check as compact JSON): '' when absent."""
 OPTIONAL_COLUMNS: tuple[str, ...] = (*OPTIONAL_NUMBERS, *OPTIONAL_BOOLEANS, *OPTIONAL_TEXT)
 
+TEXT_COLUMNS: tuple[str, ...] = (
+    "participant_id", "external_id", "trial_id", "pair_id", "base", "clip_a", "clip_b", "answered_at", "study",
+    "participant_started_at", "participant_completed_at", *OPTIONAL_TEXT,
+)
+"""Columns of free text: where the study app's CSV neutralised a formula-like cell (a quote put
+before = + - @ tab CR or a quote, docs/study-app.md), reading a CSV file takes the quote off."""
+_NEUTRALISED = ("'=", "'+", "'-", "'@", "'\t", "'\r", "''")
+
 KINDS = ("test", "catch", "practice", "attention")
 STATUSES = ("active", "completed", "abandoned", "returned")
 VALIDATED_FLAG = "gesturelab.analysis.validated"
@@ -161,6 +169,9 @@ def load_responses(source: str | Path | pd.DataFrame) -> pd.DataFrame:
         except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as exc:
             raise ResponseDataError(name, None, [], f"not a readable CSV file: {exc}") from None
         labels = np.arange(len(raw), dtype=object) + 2
+        for col in TEXT_COLUMNS:  # only text: numbers such as -1 were never prefixed
+            if col in raw.columns:
+                raw[col] = raw[col].map(_unneutralise)
     missing = [c for c in REQUIRED_COLUMNS if c not in raw.columns]
     if missing:
         raise ResponseDataError(name, missing[0], [], f"missing required column(s) {', '.join(repr(m) for m in missing)}")
@@ -172,6 +183,11 @@ def load_responses(source: str | Path | pd.DataFrame) -> pd.DataFrame:
             raw[col] = ""
     ck = _Checker(raw.reset_index(drop=True), name, labels)
     return _validate(ck)
+
+
+def _unneutralise(v: object) -> object:
+    """A CSV text cell with the export's anti-formula quote removed."""
+    return v[1:] if isinstance(v, str) and v.startswith(_NEUTRALISED) else v
 
 
 def _infer_n_options(raw: pd.DataFrame) -> int:

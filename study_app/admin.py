@@ -223,7 +223,7 @@ def participant_data(st: runs.State, participant_id: str) -> dict[str, Any]:
         from analysis.load import load_responses
 
         try:
-            df = load_responses(pd.read_csv(io.StringIO(export.to_csv(rows))))
+            df = load_responses(pd.read_csv(io.StringIO(export.to_csv(rows, neutralise=False))))
             f = participant_flags(df, st.cfg.exclusions)
             if participant_id in f.index:
                 r = f.loc[participant_id]
@@ -319,7 +319,7 @@ def dashboard_data(st: runs.State) -> dict[str, Any]:
     try:
         # validated once here: each analysis function below would otherwise validate it again;
         # the participant-level text (forms, user agent, preflight) is not needed for the figures
-        df = load_responses(pd.read_csv(io.StringIO(export.to_csv(rows, export.TRIAL_COLUMNS))))
+        df = load_responses(pd.read_csv(io.StringIO(export.to_csv(rows, export.TRIAL_COLUMNS, neutralise=False))))
         d["flags"] = quality_flags(rows, participant_flags(df, cfg.exclusions), side_streaks(df), cfg.streak_flag)
         d["excluded"] = apply_exclusions(df, cfg.exclusions).log.to_dict("records")
         tests = df[(df["kind"] == "test") & (df["video_failed"] == 0)]

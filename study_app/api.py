@@ -86,9 +86,12 @@ def read_json() -> Any:
         raise ApiError(411, "length_required", "send the body with a Content-Length")
     if not request.is_json:
         raise ApiError(415, "unsupported_media_type", "send the body as application/json")
-    raw = request.get_data(cache=True)  # werkzeug enforces MAX_CONTENT_LENGTH on chunked bodies too: 413
-    limit = current_app.config.get("MAX_CONTENT_LENGTH")
-    if limit is not None and len(raw) > limit:
+    limit = int(current_app.config.get("MAX_CONTENT_LENGTH") or 1 << 20)
+    # werkzeug would silently cut a chunked body at the limit (truncated JSON, or worse a valid
+    # prefix): read one byte more than allowed from the de-chunked input and refuse. By
+    # Content-Length, werkzeug itself answers 413 before reading.
+    raw = request.environ["wsgi.input"].read(limit + 1) if chunked else request.get_data(cache=True)
+    if len(raw) > limit:
         raise ApiError(413, "request_entity_too_large", f"the body is larger than {limit} bytes")
     if not raw:
         return {}

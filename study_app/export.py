@@ -220,22 +220,34 @@ def _row(m: Any, person: dict[str, Any]) -> dict[str, Any]:
     return {c: row[c] for c in COLUMNS}
 
 
-def _cell(v: Any) -> Any:
+FORMULA_PREFIXES = ("=", "+", "-", "@", "\t", "\r", "'")
+"""A text cell starting with one of these gets a ' in front in the CSV (OWASP's CSV-injection
+advice: a spreadsheet would run =1+1 or =HYPERLINK(...) typed by a participant). The quote
+itself is in the list so the prefix can be undone without ambiguity: analysis.load removes one
+leading quote from a text cell that starts with it."""
+
+
+def _cell(v: Any, neutralise: bool = True) -> Any:
     """A CSV cell: empty for None, compact JSON for an object (preflight); the csv module quotes
-    commas, quotes and newlines, so free text survives a round trip."""
+    commas, quotes and newlines, so free text survives a round trip. Only text is neutralised:
+    numbers (a direction of -1) are not strings here and are written as they are."""
     if v is None:
         return ""
     if isinstance(v, dict | list):
         return json.dumps(v, separators=(",", ":"), ensure_ascii=False)
+    if neutralise and isinstance(v, str) and v.startswith(FORMULA_PREFIXES):
+        return "'" + v
     return v
 
 
-def to_csv(rows: list[dict[str, Any]], columns: tuple[str, ...] = COLUMNS) -> str:
+def to_csv(rows: list[dict[str, Any]], columns: tuple[str, ...] = COLUMNS, neutralise: bool = True) -> str:
+    """CSV text; `neutralise` (the default, for files people open in spreadsheets) prefixes
+    formula-like text cells with a quote (FORMULA_PREFIXES). The JSON export keeps raw values."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(columns)
     for row in rows:
-        w.writerow([_cell(row[c]) for c in columns])
+        w.writerow([_cell(row[c], neutralise) for c in columns])
     return buf.getvalue()
 
 
@@ -274,5 +286,6 @@ def export_dataframe(db_url: str | Engine):  # type: ignore[no-untyped-def]
     """The export as a pandas DataFrame, parsed from the same CSV text a file would hold."""
     import pandas as pd
 
-    return pd.read_csv(io.StringIO(to_csv(export_rows(db_url))), dtype={"external_id": "string",
+    # not neutralised: a DataFrame is no spreadsheet, and analysis gets the raw values
+    return pd.read_csv(io.StringIO(to_csv(export_rows(db_url), neutralise=False)), dtype={"external_id": "string",
                        "participant_id": "string", "trial_id": "string", "pair_id": "string"})
