@@ -59,7 +59,9 @@ def create_app(config: Mapping[str, Any] | str | Path | StudyConfig | None = Non
     $GESTURELAB_DB, else SQLite `gesturelab.db` in the working folder. $GESTURELAB_SECRET_KEY signs
     admin sessions (random per process if unset); $GESTURELAB_ALLOW_BOTS=1 enables the oracle the
     simulated participants use. $GESTURELAB_TRUSTED_PROXIES (else [server] trusted_proxies, default
-    0) is how many reverse proxies in front of the app to believe X-Forwarded-For/-Proto from.
+    0) is how many reverse proxies in front of the app to believe X-Forwarded-For/-Proto from;
+    $GESTURELAB_SECURE_COOKIES=1 marks the session cookie Secure on every response (without it,
+    on responses to HTTPS requests).
     """
     from . import admin, api, clips, pages, runs, security
 
@@ -86,6 +88,9 @@ def create_app(config: Mapping[str, Any] | str | Path | StudyConfig | None = Non
         MAX_CONTENT_LENGTH=MAX_CONTENT_LENGTH,
         SESSION_COOKIE_HTTPONLY=True,
         SESSION_COOKIE_SAMESITE="Strict",
+        # always Secure if set; otherwise Secure exactly when the request came over HTTPS (behind
+        # trusted proxies: X-Forwarded-Proto), see security.CachedSerializerSessionInterface
+        SESSION_COOKIE_SECURE=bool(_env_flag("GESTURELAB_SECURE_COOKIES")),
         TESTING=testing,
         JSON_SORT_KEYS=False,
     )

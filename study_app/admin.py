@@ -26,7 +26,7 @@ from flask import (
     session,
     url_for,
 )
-from sqlalchemy import func, select
+from sqlalchemy import func, select, update
 from werkzeug.security import check_password_hash, generate_password_hash
 
 from . import export, runs
@@ -40,28 +40,58 @@ MIN_PASSWORD = 8
 
 
 def set_password(db: Database, username: str, password: str) -> None:
-    """Create or update a researcher account (werkzeug's salted scrypt/pbkdf2 hash)."""
+    """Create or update a researcher account (werkzeug's salted scrypt/pbkdf2 hash).
+
+    A change also voids every session of the account (its generation goes up): whoever held a
+    copy of the cookie, e.g. the reason the password is being changed, is logged out.
+    """
     if not username or len(username) > 64:
         raise ValueError("username must be 1 to 64 characters")
     if len(password) < MIN_PASSWORD:
         raise ValueError(f"password must be at least {MIN_PASSWORD} characters")
+    h = generate_password_hash(password)
     with db.writing() as s:
         a = s.get(Admin, username)
-        h = generate_password_hash(password)
         if a is None:
             s.add(Admin(username=username, password_hash=h))
         else:
-            a.password_hash, a.updated_at = h, utcnow()
+            s.execute(update(Admin).where(Admin.username == username).values(
+                password_hash=h, updated_at=utcnow(), session_generation=Admin.session_generation + 1))
+
+
+def end_sessions(db: Database, username: str) -> None:
+    """Void every session cookie of `username` issued so far (log-out, password change)."""
+    with db.writing() as s:
+        s.execute(update(Admin).where(Admin.username == username).values(
+            session_generation=Admin.session_generation + 1))
 
 
 def state() -> runs.State:
     return current_app.extensions["gesturelab"]
 
 
+def current_admin() -> str | None:
+    """The logged-in researcher, or None; a cookie of an older session generation is cleared.
+
+    Sessions are signed cookies, so a copy outlives the browser's log-out; what makes it void is
+    the generation stored at login no longer matching the account's (one primary-key read per
+    admin request, not cached: a revocation must hold in every process at once).
+    """
+    user = session.get("admin")
+    if not user:
+        return None
+    with state().db.reading() as s:
+        gen = s.scalar(select(Admin.session_generation).where(Admin.username == user))
+    if gen is None or session.get("gen") != gen:
+        session.clear()
+        return None
+    return str(user)
+
+
 def login_required(view: Callable[..., Any]) -> Callable[..., Any]:
     @functools.wraps(view)
     def wrapped(*a: Any, **kw: Any) -> Any:
-        if not session.get("admin"):
+        if current_admin() is None:
             if request.path.endswith(".json"):
                 return jsonify(error="unauthorized", detail="log in at /admin/login"), 401
             return redirect(url_for("admin.login", next=request.path))
@@ -82,20 +112,22 @@ def login():  # type: ignore[no-untyped-def]
         check_csrf()
         user = request.form.get("username", "")
         pw = request.form.get("password", "")
-        # per account AND address: an attacker locks out only their own address, not the admin's
+        # per account AND address: an attacker locks out only their own address, not the admin's.
+        # The attempt is recorded before the password is checked (shared by all processes).
         key = login_key(user, request.remote_addr)
-        if st.login_limiter.blocked(key):
+        if st.login_limiter.reserve(key) is None:
             return render_template("login.html", cfg=st.cfg,
                                    error="Too many failed attempts; wait a few minutes."), 429
         with st.db.reading() as s:
             a = s.get(Admin, user) if user else None
             ok = a is not None and check_password_hash(a.password_hash, pw)
+            gen = a.session_generation if a is not None else None
         if ok:
+            st.login_limiter.succeeded(key)
             session.clear()
-            session["admin"] = user
+            session["admin"], session["gen"] = user, gen
             nxt = request.args.get("next", "")
             return redirect(nxt if nxt.startswith("/admin") else url_for("admin.dashboard"))
-        st.login_limiter.hit(key)
         error = "Wrong username or password."
         return render_template("login.html", cfg=st.cfg, error=error), 401
     return render_template("login.html", cfg=st.cfg, error=error)
@@ -103,7 +135,11 @@ def login():  # type: ignore[no-untyped-def]
 
 @bp.post("/logout")
 def logout():  # type: ignore[no-untyped-def]
+    """End the session everywhere: every copy of this cookie (and the account's other sessions)."""
     check_csrf()
+    user = current_admin()
+    if user is not None:
+        end_sessions(state().db, user)
     session.clear()
     return redirect(url_for("admin.login"))
 

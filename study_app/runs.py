@@ -21,7 +21,7 @@ from .config import StudyConfig
 from .db import Database
 from .manifest import Manifest
 from .models import Participant, Response, Study, Trial, utcnow
-from .security import ApiError, RateLimiter, hash_token, new_token
+from .security import ApiError, LoginLimiter, hash_token, new_token
 
 
 @dataclass
@@ -32,7 +32,7 @@ class State:
     manifest: Manifest
     db: Database
     study_id: int
-    login_limiter: RateLimiter = field(default_factory=lambda: RateLimiter(5, 300.0))
+    login_limiter: LoginLimiter = field(init=False, repr=False)  # in the database: shared by all processes
     # JSON fragments every trial carries, built once (the config and manifest never change while
     # the app runs): the answer options and each clip's description.
     options_json: list[dict[str, Any]] = field(init=False, repr=False)
@@ -40,6 +40,7 @@ class State:
     sql: hotsql.Statements = field(init=False, repr=False)  # the hot path's prepared statements
 
     def __post_init__(self) -> None:
+        self.login_limiter = LoginLimiter(self.db)
         self.sql = hotsql.Statements(self.db.engine.dialect)
         self.options_json = [o.as_json() for o in self.cfg.options]
         self.clips_json = {}

@@ -9,15 +9,27 @@ from __future__ import annotations
 
 import hashlib
 import hmac
+import logging
 import secrets
 import threading
 import time
 from collections import deque
+from datetime import timedelta
+from typing import TYPE_CHECKING
 
-from flask import Flask, Response, abort, jsonify, request, session
+from flask import Flask, Response, abort, has_request_context, jsonify, request, session
 from flask.sessions import SecureCookieSessionInterface
 from itsdangerous import URLSafeTimedSerializer
+from sqlalchemy import delete, func, select, text
+from sqlalchemy import exc as sa_exc
 from werkzeug.exceptions import HTTPException
+
+from .models import LoginAttempt, utcnow
+
+if TYPE_CHECKING:
+    from .db import Database
+
+log = logging.getLogger(__name__)
 
 CSP = ("default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self' data:; "
        "media-src 'self'; connect-src 'self'; object-src 'none'; base-uri 'none'; "
@@ -79,6 +91,58 @@ class RateLimiter:
             return sum(1 for t in q if t > now - self.window) >= self.limit
 
 
+class LoginLimiter:
+    """At most `limit` failed log-ins per `window` seconds per key, counted in the database.
+
+    Kept in the `login_attempts` table so that every server process (gunicorn forks several) and
+    every app on the same database share one count: in memory, each of 8 processes allowed its
+    own 5. `reserve` counts and records an attempt in one serialised transaction BEFORE the
+    password is checked, so concurrent guesses from several processes cannot all slip in under
+    the limit; a successful log-in then clears the key (`succeeded`), a failure keeps its row.
+    """
+
+    def __init__(self, db: Database, limit: int = 5, window: float = 300.0) -> None:
+        self.db, self.limit, self.window = db, limit, window
+        self._pg = not db.url.startswith("sqlite")
+
+    def reserve(self, key: str) -> int | None:
+        """Record an attempt for `key`; its row id, or None if the key is at its limit (nothing recorded)."""
+        now = utcnow()
+        since = now - timedelta(seconds=self.window)
+        with self.db.writing() as s:  # SQLite: BEGIN IMMEDIATE plus the write lock serialise it
+            if self._pg:  # PostgreSQL: one key's attempts queue on a transaction-scoped lock
+                s.execute(text("SELECT pg_advisory_xact_lock(:k)"), {"k": _lock_id(key)})
+            n = s.scalar(select(func.count()).select_from(LoginAttempt).where(
+                LoginAttempt.key == key, LoginAttempt.attempted_at > since)) or 0
+            if n >= self.limit:
+                return None
+            # old rows go as new ones come (indexed on attempted_at, so cheap): the table holds
+            # at most one window's failures
+            s.execute(delete(LoginAttempt).where(LoginAttempt.attempted_at <= since))
+            row = LoginAttempt(key=key, attempted_at=now)
+            s.add(row)
+            s.flush()
+            return int(row.id)
+
+    def succeeded(self, key: str) -> None:
+        """The password was right: the key's failures are forgiven (the reserved row too)."""
+        with self.db.writing() as s:
+            s.execute(delete(LoginAttempt).where(LoginAttempt.key == key))
+
+    def blocked(self, key: str) -> bool:
+        """Whether `key` is at its limit now (read only)."""
+        since = utcnow() - timedelta(seconds=self.window)
+        with self.db.reading() as s:
+            n = s.scalar(select(func.count()).select_from(LoginAttempt).where(
+                LoginAttempt.key == key, LoginAttempt.attempted_at > since)) or 0
+        return n >= self.limit
+
+
+def _lock_id(key: str) -> int:
+    """A signed 64-bit advisory-lock id for `key`."""
+    return int.from_bytes(hashlib.sha256(key.encode("utf-8")).digest()[:8], "big", signed=True)
+
+
 def csrf_token() -> str:
     tok = session.get("csrf")
     if not tok:
@@ -104,6 +168,11 @@ class CachedSerializerSessionInterface(SecureCookieSessionInterface):
 
     _cached: tuple[tuple[object, ...], URLSafeTimedSerializer | None] | None = None
 
+    def get_cookie_secure(self, app: Flask) -> bool:
+        """`Secure` when configured (GESTURELAB_SECURE_COOKIES) or when this request came over
+        HTTPS: behind a trusted proxy that is X-Forwarded-Proto (ProxyFix), never an untrusted header."""
+        return bool(app.config["SESSION_COOKIE_SECURE"]) or (has_request_context() and request.is_secure)
+
     def get_signing_serializer(self, app: Flask) -> URLSafeTimedSerializer | None:
         key = (app.secret_key, tuple(app.config.get("SECRET_KEY_FALLBACKS") or ()))
         cached = self._cached
@@ -111,6 +180,37 @@ class CachedSerializerSessionInterface(SecureCookieSessionInterface):
             cached = (key, super().get_signing_serializer(app))
             self._cached = cached
         return cached[1]
+
+
+def database_errors() -> tuple[type[BaseException], ...]:
+    """What a database that is down, read-only or full raises, through SQLAlchemy or the DB-API.
+
+    Not IntegrityError, ProgrammingError or DataError: those are conflicts or bugs, not outages.
+    """
+    import sqlite3
+
+    errs: list[type[BaseException]] = [sa_exc.OperationalError, sa_exc.InternalError, sa_exc.InterfaceError,
+                                       sa_exc.TimeoutError, sa_exc.DisconnectionError,
+                                       sqlite3.OperationalError, sqlite3.InternalError, sqlite3.InterfaceError]
+    try:
+        import psycopg2
+    except ImportError:  # SQLite only
+        pass
+    else:
+        errs += [psycopg2.OperationalError, psycopg2.InternalError, psycopg2.InterfaceError]
+    return tuple(errs)
+
+
+def database_reason(e: BaseException) -> str:
+    """A participant-readable reason for a database outage (the driver's text stays in the log)."""
+    msg = str(e).lower()
+    if "read-only" in msg or "readonly" in msg or "read only" in msg:
+        return "the database is read-only at the moment"
+    if "full" in msg or "no space" in msg:
+        return "the database is full at the moment"
+    if "locked" in msg or "timeout" in msg or "timed out" in msg:
+        return "the database is busy at the moment"
+    return "the database cannot be reached at the moment"
 
 
 def install(app: Flask) -> None:
@@ -132,6 +232,23 @@ def install(app: Flask) -> None:
     @app.errorhandler(ApiError)
     def _api_error(e: ApiError):  # type: ignore[no-untyped-def]
         return jsonify(error=e.error, detail=e.detail), e.status
+
+    def _database_down(e: BaseException):  # type: ignore[no-untyped-def]
+        # Nothing was stored by the failed request (its transaction rolled back) and everything
+        # committed before is untouched; the page retries 5xx, so say 503 and why.
+        log.error("database unavailable on %s %s: %s: %s", request.method, request.path, type(e).__name__, e)
+        detail = f"{database_reason(e)}; answers already stored are safe, please retry in a moment"
+        if request.path.startswith("/api/") or request.path.endswith(".json") or \
+                request.accept_mimetypes.best == "application/json":
+            resp = jsonify(error="database_unavailable", detail=detail)
+        else:
+            resp = Response(f"Service unavailable: {detail}.", mimetype="text/plain")
+        resp.status_code = 503
+        resp.headers["Retry-After"] = "5"
+        return resp
+
+    for err in database_errors():
+        app.register_error_handler(err, _database_down)
 
     @app.errorhandler(HTTPException)
     def _http_error(e: HTTPException):  # type: ignore[no-untyped-def]
