@@ -341,3 +341,140 @@ def test_participant_page(app: Any, db_url: str, helpers: Any, tmp_path: Path) -
         assert CliRunner().invoke(export_cmd, ["--db", db_url, "-o", str(out), "--participants"]).exit_code == 0
         assert dl.data == out.read_bytes()
     assert b"participants.csv" in c.get("/admin/").data
+
+
+def test_login_limit_is_shared_by_every_app_on_the_database(make_app: Any, db_url: str) -> None:
+    """Several app instances on one database are what several server processes are: they share
+    one count (in memory each allowed its own 5, i.e. 40 guesses with 8 processes)."""
+    apps = [make_app() for _ in range(3)]
+    set_pw(db_url)
+    clients = [a.test_client() for a in apps]
+    codes = [_login_from(clients[i % 3], f"guess {i}", REMOTE_ADDR="203.0.113.9").status_code for i in range(9)]
+    assert codes == [401] * 5 + [429] * 4
+    assert _login_from(make_app().test_client(), PASSWORD, REMOTE_ADDR="203.0.113.9").status_code == 429
+    # a success forgets the key's failures: four wrong, one right, then five more wrong are checked
+    for i in range(4):
+        assert _login_from(clients[i % 3], f"typo {i}", REMOTE_ADDR="198.51.100.7").status_code == 401
+    assert _login_from(clients[1], PASSWORD, REMOTE_ADDR="198.51.100.7").status_code == 302
+    assert [_login_from(clients[i % 3], f"typo {i}", REMOTE_ADDR="198.51.100.7").status_code
+            for i in range(6)] == [401] * 5 + [429]
+
+
+def test_login_limit_holds_under_concurrent_guesses(make_app: Any, db_url: str) -> None:
+    """Guesses arriving at once through several apps: the count and the record are one
+    transaction, so no more than 5 passwords are checked."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    apps = [make_app() for _ in range(3)]
+    set_pw(db_url)
+    clients = [a.test_client() for a in apps]
+    tokens = [csrf(c) for c in clients]
+
+    def guess(i: int) -> int:
+        return int(clients[i % 3].post("/admin/login", data={"username": "admin", "password": f"g{i}",
+                                                             "csrf_token": tokens[i % 3]},
+                                       environ_base={"REMOTE_ADDR": "203.0.113.50"}).status_code)
+
+    with ThreadPoolExecutor(6) as ex:
+        codes = sorted(ex.map(guess, range(12)))
+    assert codes == [401] * 5 + [429] * 7
+
+
+def test_old_login_attempts_are_pruned(app: Any, db_url: str) -> None:
+    from datetime import timedelta
+
+    from study_app.models import LoginAttempt, utcnow
+
+    set_pw(db_url)
+    db = app.extensions["gesturelab"].db
+    with db.writing() as s:  # a lot of failures from an hour ago: they neither count nor stay
+        s.add_all([LoginAttempt(key=f"old-{i}", attempted_at=utcnow() - timedelta(hours=1)) for i in range(50)])
+        s.add_all([LoginAttempt(key="203.0.113.9\nadmin", attempted_at=utcnow() - timedelta(minutes=6))
+                   for _ in range(5)])
+    assert _login_from(app.test_client(), "guess", REMOTE_ADDR="203.0.113.9").status_code == 401
+    with db.reading() as s:
+        assert [r.key for r in s.query(LoginAttempt).all()] == ["203.0.113.9\nadmin"]
+
+
+def _steal(c: Any, app: Any) -> Any:
+    """Another client holding a copy of `c`'s session cookie."""
+    thief = app.test_client()
+    cookie = c.get_cookie("session")
+    assert cookie is not None
+    thief.set_cookie("session", cookie.value)
+    return thief
+
+
+def _thief_is_out(thief: Any, app: Any, token: str) -> None:
+    assert thief.get("/admin/status.json").status_code == 401
+    r = thief.get("/admin/export.csv")
+    assert r.status_code == 302 and "/admin/login" in r.headers["Location"]
+    r = thief.post("/admin/pause", data={"csrf_token": token})
+    assert r.status_code == 302 and "/admin/login" in r.headers["Location"]
+    assert app.test_client().get("/api/v1/study").get_json()["paused"] is False
+
+
+def test_log_out_voids_every_copy_of_the_session(app: Any, db_url: str) -> None:
+    set_pw(db_url)
+    c = app.test_client()
+    assert login(c).status_code == 302
+    token = csrf(c, "/admin/")
+    thief = _steal(c, app)
+    assert thief.get("/admin/status.json").status_code == 200  # the copy works while logged in
+    assert thief.get("/admin/export.csv").status_code == 200
+    assert c.post("/admin/logout", data={"csrf_token": token}).status_code == 302
+    _thief_is_out(thief, app, token)
+    assert login(c).status_code == 302  # a fresh log-in works, and only it
+    assert c.get("/admin/status.json").status_code == 200
+    assert thief.get("/admin/status.json").status_code == 401
+
+
+def test_password_change_voids_sessions(app: Any, db_url: str) -> None:
+    set_pw(db_url)
+    c = app.test_client()
+    assert login(c).status_code == 302
+    token = csrf(c, "/admin/")
+    thief = _steal(c, app)
+    assert thief.get("/admin/status.json").status_code == 200
+    assert set_pw(db_url, "a brand new password").exit_code == 0  # gesturelab admin set-password
+    _thief_is_out(thief, app, token)
+    assert c.get("/admin/status.json").status_code == 401  # the researcher's own session too
+    assert login(c, "a brand new password").status_code == 302
+    assert c.get("/admin/status.json").status_code == 200
+
+
+def _session_cookie_header(resp: Any) -> str:
+    cookies = [h for h in resp.headers.getlist("Set-Cookie") if h.startswith("session=")]
+    assert cookies, resp.headers
+    return str(cookies[0])
+
+
+def test_session_cookie_secure_behind_a_trusted_https_proxy(stimuli_dir: Path, db_url: str, helpers: Any,
+                                                            monkeypatch: pytest.MonkeyPatch) -> None:
+    """TLS ends at the proxy: the cookie is Secure when the trusted proxy says the request was
+    HTTPS, and an untrusted X-Forwarded-Proto is not believed."""
+    via_proxy = {"headers": {"X-Forwarded-Proto": "https", "X-Forwarded-For": "203.0.113.9"},
+                 "environ_base": {"REMOTE_ADDR": "10.0.0.2"}}
+    made = []
+    try:
+        trusted = _proxied_app(stimuli_dir, db_url, helpers, trusted_proxies=1)
+        made.append(trusted)
+        set_pw(db_url)
+        c = trusted.test_client()
+        assert "; Secure" in _session_cookie_header(c.get("/admin/login", **via_proxy))
+        r = c.post("/admin/login", data={"username": "admin", "password": PASSWORD, "csrf_token": csrf(c)},
+                   **via_proxy)
+        assert r.status_code == 302 and "; Secure" in _session_cookie_header(r)
+        plain = trusted.test_client().get("/admin/login", environ_base={"REMOTE_ADDR": "10.0.0.2"},
+                                          headers={"X-Forwarded-Proto": "http"})
+        assert "Secure" not in _session_cookie_header(plain)
+        untrusted = _proxied_app(stimuli_dir, db_url, helpers)
+        made.append(untrusted)
+        assert "Secure" not in _session_cookie_header(untrusted.test_client().get("/admin/login", **via_proxy))
+        monkeypatch.setenv("GESTURELAB_SECURE_COOKIES", "1")
+        forced = _proxied_app(stimuli_dir, db_url, helpers)
+        made.append(forced)
+        assert "; Secure" in _session_cookie_header(forced.test_client().get("/admin/login"))
+    finally:
+        for a in made:
+            a.extensions["gesturelab"].db.dispose()
