@@ -8,8 +8,9 @@ is a prefix of the content hash), so caches may keep it for a year ("immutable")
 from __future__ import annotations
 
 import re
+from pathlib import Path
 
-from flask import Blueprint, current_app, send_file
+from flask import Blueprint, Response, current_app, send_file
 
 from .security import ApiError
 
@@ -24,10 +25,7 @@ def clip(key: str):  # type: ignore[no-untyped-def]
     c = state.manifest.by_key(key) if KEY.fullmatch(key) else None
     if c is None:
         raise ApiError(404, "not_found", "no such clip")
-    if not c.path.is_file():
-        raise ApiError(404, "clip_missing", f"clip {c.id} is listed in the manifest but its file is missing")
-    resp = send_file(c.path, mimetype="video/mp4", conditional=True, etag=c.sha256, max_age=ONE_YEAR,
-                     last_modified=None)
+    resp = _send(c.path, c.id, "video/mp4", etag=c.sha256)
     resp.headers["Cache-Control"] = f"public, max-age={ONE_YEAR}, immutable"
     resp.headers["Accept-Ranges"] = "bytes"
     resp.headers.pop("Content-Disposition", None)  # it would name the file, i.e. the condition
@@ -39,9 +37,24 @@ def poster(key: str):  # type: ignore[no-untyped-def]
     """The clip's poster frame (manifest field `poster`), shown before the video plays."""
     state = current_app.extensions["gesturelab"]
     c = state.manifest.by_key(key) if KEY.fullmatch(key) else None
-    if c is None or c.poster is None or not c.poster.is_file():
+    if c is None or c.poster is None:
         raise ApiError(404, "not_found", "no such poster")
-    resp = send_file(c.poster, mimetype="image/png", conditional=True, max_age=ONE_YEAR, last_modified=None)
+    resp = _send(c.poster, c.id, "image/png")
     resp.headers["Cache-Control"] = f"public, max-age={ONE_YEAR}, immutable"
     resp.headers.pop("Content-Disposition", None)
     return resp
+
+
+def _send(path: Path, clip_id: str, mimetype: str, etag: str | bool = True) -> Response:
+    """Send a file the manifest lists; gone from disk, that is the server's fault and temporary.
+
+    503 (not 404) with no-store: a proxy or CDN in front must not remember the failure once the
+    stimulus directory is back, and the participant can report the trial as not playing.
+    """
+    try:
+        return send_file(path, mimetype=mimetype, conditional=True, etag=etag, max_age=ONE_YEAR,
+                         last_modified=None)
+    except OSError:  # deleted, renamed or unreadable while serving (also between check and open)
+        current_app.logger.error("clip %s: file %s is missing or unreadable", clip_id, path)
+        raise ApiError(503, "clip_unavailable", f"clip {clip_id} is listed in the manifest but its file "
+                       "cannot be read on the server; please retry later") from None

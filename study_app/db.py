@@ -254,7 +254,12 @@ class _Batcher:
                         try:
                             job.result = job.fn(cur)
                         except BaseException as e:  # this job only: its savepoint rolls back
-                            cur.execute("ROLLBACK TO gesturelab_job")
+                            try:
+                                cur.execute("ROLLBACK TO gesturelab_job")
+                            except BaseException:
+                                # the database ended the whole transaction itself (SQLite does on
+                                # a full disk or an I/O error): the batch fails with the cause
+                                raise e from None
                             job.error = e
                         else:
                             ok.append(job)
@@ -265,9 +270,12 @@ class _Batcher:
                     raise
                 finally:
                     cur.close()
-        except BaseException as e:  # the commit failed: nothing of the batch is stored
-            for job in ok:
-                job.error = e
+        except BaseException as e:  # BEGIN, a savepoint or the commit failed: nothing of the batch is stored
+            for job in batch:
+                # every job fails with it, also those never run (a job left without result and
+                # error would read as done: a read-only or full file once acknowledged answers)
+                if job in ok or job.error is None:
+                    job.error = e
             raw.invalidate()  # start the next batch on a fresh connection
             raw = self.db.engine.raw_connection()
         finally:

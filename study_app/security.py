@@ -231,7 +231,12 @@ def install(app: Flask) -> None:
 
     @app.errorhandler(ApiError)
     def _api_error(e: ApiError):  # type: ignore[no-untyped-def]
-        return jsonify(error=e.error, detail=e.detail), e.status
+        resp = jsonify(error=e.error, detail=e.detail)
+        resp.status_code = e.status
+        if e.status == 503:
+            resp.headers["Retry-After"] = "5"
+            resp.headers["Cache-Control"] = "no-store"  # a clip's 503 must not be cached with it
+        return resp
 
     def _database_down(e: BaseException):  # type: ignore[no-untyped-def]
         # Nothing was stored by the failed request (its transaction rolled back) and everything
@@ -245,6 +250,7 @@ def install(app: Flask) -> None:
             resp = Response(f"Service unavailable: {detail}.", mimetype="text/plain")
         resp.status_code = 503
         resp.headers["Retry-After"] = "5"
+        resp.headers["Cache-Control"] = "no-store"
         return resp
 
     for err in database_errors():

@@ -59,6 +59,10 @@ def stop(server: Any) -> None:
     server.stopping = True
     server.task_dispatcher.shutdown()
     server.close()
+    # and the channels left (idle keep-alive connections): while any is in the map the loop
+    # keeps polling, and the join below would wait out its whole timeout
+    for channel in list(server._map.values()):
+        channel.close()
     th = getattr(server, "thread", None)
     if th is not None:
         th.join(timeout=5)
