@@ -478,3 +478,59 @@ def test_session_cookie_secure_behind_a_trusted_https_proxy(stimuli_dir: Path, d
     finally:
         for a in made:
             a.extensions["gesturelab"].db.dispose()
+
+
+def test_login_limit_across_gunicorn_processes(stimuli_dir: Path, tmp_path: Path) -> None:
+    """The real thing: `gesturelab serve --server gunicorn --workers 3` on a SQLite file; 10 wrong
+    passwords through fresh connections (spread over the workers) -> 5 checked, then 429."""
+    import os
+    import signal
+    import socket
+    import subprocess
+    import sys
+    import time
+
+    import requests
+
+    db = f"sqlite:///{tmp_path / 'study.db'}"
+    assert set_pw(db).exit_code == 0
+    cfg = tmp_path / "study.toml"
+    cfg.write_text('[study]\nname = "test-study"\ntitle = "Test study"\npractice_trials = 2\ncatch_trials = 2\n'
+                   'attention_trials = 1\nreplay_limit = 2\ntarget_participants = 1000\n'
+                   'completion_code = "DONE123"\n[exclusions]\nrt_floor_ms = 800\n')
+    with socket.socket() as sk:
+        sk.bind(("127.0.0.1", 0))
+        port = sk.getsockname()[1]
+    env = {**os.environ, "GESTURELAB_SECRET_KEY": "k" * 32, "PYTHONPATH": str(Path(__file__).parents[2])}
+    proc = subprocess.Popen([sys.executable, "-m", "gesturelab.cli", "serve", "--server", "gunicorn",
+                             "--workers", "3", "--threads", "2", "--port", str(port), "--db", db,
+                             "--stimuli", str(stimuli_dir), "--config", str(cfg)],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
+    url = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.monotonic() + 30
+        while True:
+            assert proc.poll() is None, proc.stdout.read().decode() if proc.stdout else ""
+            try:
+                if requests.get(f"{url}/healthz", timeout=2).status_code == 200:
+                    break
+            except requests.ConnectionError:
+                pass
+            assert time.monotonic() < deadline, "gunicorn did not come up within 30 s"
+            time.sleep(0.2)
+        codes = []
+        for i in range(10):
+            with requests.Session() as s:  # a new connection each time: gunicorn spreads them
+                page = s.get(f"{url}/admin/login", timeout=10)
+                token = re.search(r'name="csrf_token" value="([^"]+)"', page.text).group(1)  # type: ignore[union-attr]
+                r = s.post(f"{url}/admin/login", timeout=10, data={"username": "admin", "password": f"guess {i}",
+                                                                   "csrf_token": token})
+                codes.append(r.status_code)
+        assert codes == [401] * 5 + [429] * 5, codes
+    finally:
+        os.killpg(proc.pid, signal.SIGTERM)
+        try:
+            proc.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=5)
