@@ -88,8 +88,9 @@ def run(app: Flask, host: str = "127.0.0.1", port: int = 5000, threads: int = 4,
 
     With gunicorn the processes are forked from this one after the app was built (a worker that
     dies is replaced), share one listening socket, and each opens its own database connections;
-    SQLite writers are serialised across them by a lock file. The login rate limit then counts
-    per process. waitress serves from this one process only.
+    SQLite writers are serialised across them by a lock file. The login rate limit and admin
+    sessions live in the database, so they hold across processes. waitress serves from this one
+    process only.
     """
     server = server or default_server()
     if server not in SERVERS:
