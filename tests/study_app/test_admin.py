@@ -341,3 +341,196 @@ def test_participant_page(app: Any, db_url: str, helpers: Any, tmp_path: Path) -
         assert CliRunner().invoke(export_cmd, ["--db", db_url, "-o", str(out), "--participants"]).exit_code == 0
         assert dl.data == out.read_bytes()
     assert b"participants.csv" in c.get("/admin/").data
+
+
+def test_login_limit_is_shared_by_every_app_on_the_database(make_app: Any, db_url: str) -> None:
+    """Several app instances on one database are what several server processes are: they share
+    one count (in memory each allowed its own 5, i.e. 40 guesses with 8 processes)."""
+    apps = [make_app() for _ in range(3)]
+    set_pw(db_url)
+    clients = [a.test_client() for a in apps]
+    codes = [_login_from(clients[i % 3], f"guess {i}", REMOTE_ADDR="203.0.113.9").status_code for i in range(9)]
+    assert codes == [401] * 5 + [429] * 4
+    assert _login_from(make_app().test_client(), PASSWORD, REMOTE_ADDR="203.0.113.9").status_code == 429
+    # a success forgets the key's failures: four wrong, one right, then five more wrong are checked
+    for i in range(4):
+        assert _login_from(clients[i % 3], f"typo {i}", REMOTE_ADDR="198.51.100.7").status_code == 401
+    assert _login_from(clients[1], PASSWORD, REMOTE_ADDR="198.51.100.7").status_code == 302
+    assert [_login_from(clients[i % 3], f"typo {i}", REMOTE_ADDR="198.51.100.7").status_code
+            for i in range(6)] == [401] * 5 + [429]
+
+
+def test_login_limit_holds_under_concurrent_guesses(make_app: Any, db_url: str) -> None:
+    """Guesses arriving at once through several apps: the count and the record are one
+    transaction, so no more than 5 passwords are checked."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    apps = [make_app() for _ in range(3)]
+    set_pw(db_url)
+    clients = [a.test_client() for a in apps]
+    tokens = [csrf(c) for c in clients]
+
+    def guess(i: int) -> int:
+        return int(clients[i % 3].post("/admin/login", data={"username": "admin", "password": f"g{i}",
+                                                             "csrf_token": tokens[i % 3]},
+                                       environ_base={"REMOTE_ADDR": "203.0.113.50"}).status_code)
+
+    with ThreadPoolExecutor(6) as ex:
+        codes = sorted(ex.map(guess, range(12)))
+    assert codes == [401] * 5 + [429] * 7
+
+
+def test_old_login_attempts_are_pruned(app: Any, db_url: str) -> None:
+    from datetime import timedelta
+
+    from study_app.models import LoginAttempt, utcnow
+
+    set_pw(db_url)
+    db = app.extensions["gesturelab"].db
+    with db.writing() as s:  # a lot of failures from an hour ago: they neither count nor stay
+        s.add_all([LoginAttempt(key=f"old-{i}", attempted_at=utcnow() - timedelta(hours=1)) for i in range(50)])
+        s.add_all([LoginAttempt(key="203.0.113.9\nadmin", attempted_at=utcnow() - timedelta(minutes=6))
+                   for _ in range(5)])
+    assert _login_from(app.test_client(), "guess", REMOTE_ADDR="203.0.113.9").status_code == 401
+    with db.reading() as s:
+        assert [r.key for r in s.query(LoginAttempt).all()] == ["203.0.113.9\nadmin"]
+
+
+def _steal(c: Any, app: Any) -> Any:
+    """Another client holding a copy of `c`'s session cookie."""
+    thief = app.test_client()
+    cookie = c.get_cookie("session")
+    assert cookie is not None
+    thief.set_cookie("session", cookie.value)
+    return thief
+
+
+def _thief_is_out(thief: Any, app: Any, token: str) -> None:
+    assert thief.get("/admin/status.json").status_code == 401
+    r = thief.get("/admin/export.csv")
+    assert r.status_code == 302 and "/admin/login" in r.headers["Location"]
+    r = thief.post("/admin/pause", data={"csrf_token": token})
+    assert r.status_code == 302 and "/admin/login" in r.headers["Location"]
+    assert app.test_client().get("/api/v1/study").get_json()["paused"] is False
+
+
+def test_log_out_voids_every_copy_of_the_session(app: Any, db_url: str) -> None:
+    set_pw(db_url)
+    c = app.test_client()
+    assert login(c).status_code == 302
+    token = csrf(c, "/admin/")
+    thief = _steal(c, app)
+    assert thief.get("/admin/status.json").status_code == 200  # the copy works while logged in
+    assert thief.get("/admin/export.csv").status_code == 200
+    assert c.post("/admin/logout", data={"csrf_token": token}).status_code == 302
+    _thief_is_out(thief, app, token)
+    assert login(c).status_code == 302  # a fresh log-in works, and only it
+    assert c.get("/admin/status.json").status_code == 200
+    assert thief.get("/admin/status.json").status_code == 401
+
+
+def test_password_change_voids_sessions(app: Any, db_url: str) -> None:
+    set_pw(db_url)
+    c = app.test_client()
+    assert login(c).status_code == 302
+    token = csrf(c, "/admin/")
+    thief = _steal(c, app)
+    assert thief.get("/admin/status.json").status_code == 200
+    assert set_pw(db_url, "a brand new password").exit_code == 0  # gesturelab admin set-password
+    _thief_is_out(thief, app, token)
+    assert c.get("/admin/status.json").status_code == 401  # the researcher's own session too
+    assert login(c, "a brand new password").status_code == 302
+    assert c.get("/admin/status.json").status_code == 200
+
+
+def _session_cookie_header(resp: Any) -> str:
+    cookies = [h for h in resp.headers.getlist("Set-Cookie") if h.startswith("session=")]
+    assert cookies, resp.headers
+    return str(cookies[0])
+
+
+def test_session_cookie_secure_behind_a_trusted_https_proxy(stimuli_dir: Path, db_url: str, helpers: Any,
+                                                            monkeypatch: pytest.MonkeyPatch) -> None:
+    """TLS ends at the proxy: the cookie is Secure when the trusted proxy says the request was
+    HTTPS, and an untrusted X-Forwarded-Proto is not believed."""
+    via_proxy = {"headers": {"X-Forwarded-Proto": "https", "X-Forwarded-For": "203.0.113.9"},
+                 "environ_base": {"REMOTE_ADDR": "10.0.0.2"}}
+    made = []
+    try:
+        trusted = _proxied_app(stimuli_dir, db_url, helpers, trusted_proxies=1)
+        made.append(trusted)
+        set_pw(db_url)
+        c = trusted.test_client()
+        assert "; Secure" in _session_cookie_header(c.get("/admin/login", **via_proxy))
+        r = c.post("/admin/login", data={"username": "admin", "password": PASSWORD, "csrf_token": csrf(c)},
+                   **via_proxy)
+        assert r.status_code == 302 and "; Secure" in _session_cookie_header(r)
+        plain = trusted.test_client().get("/admin/login", environ_base={"REMOTE_ADDR": "10.0.0.2"},
+                                          headers={"X-Forwarded-Proto": "http"})
+        assert "Secure" not in _session_cookie_header(plain)
+        untrusted = _proxied_app(stimuli_dir, db_url, helpers)
+        made.append(untrusted)
+        assert "Secure" not in _session_cookie_header(untrusted.test_client().get("/admin/login", **via_proxy))
+        monkeypatch.setenv("GESTURELAB_SECURE_COOKIES", "1")
+        forced = _proxied_app(stimuli_dir, db_url, helpers)
+        made.append(forced)
+        assert "; Secure" in _session_cookie_header(forced.test_client().get("/admin/login"))
+    finally:
+        for a in made:
+            a.extensions["gesturelab"].db.dispose()
+
+
+def test_login_limit_across_gunicorn_processes(stimuli_dir: Path, tmp_path: Path) -> None:
+    """The real thing: `gesturelab serve --server gunicorn --workers 3` on a SQLite file; 10 wrong
+    passwords through fresh connections (spread over the workers) -> 5 checked, then 429."""
+    import os
+    import signal
+    import socket
+    import subprocess
+    import sys
+    import time
+
+    import requests
+
+    db = f"sqlite:///{tmp_path / 'study.db'}"
+    assert set_pw(db).exit_code == 0
+    cfg = tmp_path / "study.toml"
+    cfg.write_text('[study]\nname = "test-study"\ntitle = "Test study"\npractice_trials = 2\ncatch_trials = 2\n'
+                   'attention_trials = 1\nreplay_limit = 2\ntarget_participants = 1000\n'
+                   'completion_code = "DONE123"\n[exclusions]\nrt_floor_ms = 800\n')
+    with socket.socket() as sk:
+        sk.bind(("127.0.0.1", 0))
+        port = sk.getsockname()[1]
+    env = {**os.environ, "GESTURELAB_SECRET_KEY": "k" * 32, "PYTHONPATH": str(Path(__file__).parents[2])}
+    proc = subprocess.Popen([sys.executable, "-m", "gesturelab.cli", "serve", "--server", "gunicorn",
+                             "--workers", "3", "--threads", "2", "--port", str(port), "--db", db,
+                             "--stimuli", str(stimuli_dir), "--config", str(cfg)],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
+    url = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.monotonic() + 30
+        while True:
+            assert proc.poll() is None, proc.stdout.read().decode() if proc.stdout else ""
+            try:
+                if requests.get(f"{url}/healthz", timeout=2).status_code == 200:
+                    break
+            except requests.ConnectionError:
+                pass
+            assert time.monotonic() < deadline, "gunicorn did not come up within 30 s"
+            time.sleep(0.2)
+        codes = []
+        for i in range(10):
+            with requests.Session() as s:  # a new connection each time: gunicorn spreads them
+                page = s.get(f"{url}/admin/login", timeout=10)
+                token = re.search(r'name="csrf_token" value="([^"]+)"', page.text).group(1)  # type: ignore[union-attr]
+                r = s.post(f"{url}/admin/login", timeout=10, data={"username": "admin", "password": f"guess {i}",
+                                                                   "csrf_token": token})
+                codes.append(r.status_code)
+        assert codes == [401] * 5 + [429] * 5, codes
+    finally:
+        os.killpg(proc.pid, signal.SIGTERM)
+        try:
+            proc.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=5)
