@@ -1,5 +1,5 @@
-"""Faults while a study is served over loopback: the database read-only or full, PostgreSQL
-restarted, the stimulus directory gone.
+"""Faults while a study is served over loopback: the database read-only or full (SQLite and
+PostgreSQL), PostgreSQL restarted, the stimulus directory gone.
 
 For each: participants get a 503 JSON error saying why (never a 500 traceback), nothing stored
 before the fault is lost, and service resumes by itself once the fault is gone (no restart of
@@ -223,6 +223,39 @@ def test_postgres_read_only(serve: Callable[..., Served], private_postgres: Any)
         _fault_round_trip(s, lambda: setting(True), lambda: setting(False), "read-only", answers_fail=True)
     finally:
         setting(False)
+        admin.dispose()
+
+
+@pytest.mark.postgres
+def test_postgres_full(serve: Callable[..., Served], private_postgres: Any) -> None:
+    """PostgreSQL out of disk space. A full data volume cannot be made here, so triggers raise the
+    server's own error for it (SQLSTATE 53100 disk_full, with its message) on every write to the
+    study's tables: the same error class and path through the driver as a real full disk."""
+    url, admin = _private_db(private_postgres)
+    eng = sa.create_engine(url, poolclass=sa.pool.NullPool)
+    tables = ("participants", "trials", "responses")
+
+    def on() -> None:
+        with eng.begin() as c:
+            c.execute(sa.text("""CREATE FUNCTION gl_disk_full() RETURNS trigger LANGUAGE plpgsql AS $$
+                BEGIN RAISE EXCEPTION USING ERRCODE = 'disk_full',
+                    MESSAGE = 'could not extend file "base/16384/16385": No space left on device'; END $$"""))
+            for t in tables:
+                c.execute(sa.text(f"CREATE TRIGGER gl_full_{t} BEFORE INSERT OR UPDATE ON {t} "
+                                  "FOR EACH STATEMENT EXECUTE FUNCTION gl_disk_full()"))
+
+    def off() -> None:
+        with eng.begin() as c:
+            for t in tables:
+                c.execute(sa.text(f"DROP TRIGGER IF EXISTS gl_full_{t} ON {t}"))
+            c.execute(sa.text("DROP FUNCTION IF EXISTS gl_disk_full()"))
+
+    try:
+        s = serve(url)
+        _fault_round_trip(s, on, off, "full", answers_fail=True)
+    finally:
+        off()
+        eng.dispose()
         admin.dispose()
 
 
