@@ -17,6 +17,7 @@ SUBCOMMANDS: dict[str, tuple[str, str, str]] = {
     "lexicon": ("synthesis.cli", "lexicon", "List or check the gesture lexicon."),
     "synth": ("synthesis.cli", "synth", "Synthesise a gesture or an utterance to BVH/glTF/BAP/JSON."),
     "features": ("synthesis.cli", "features", "Objective motion features of an animation file."),
+    "presets": ("synthesis.cli", "presets", "List the qualitative expressivity presets (--json for machines)."),
     "stimuli": ("stimuli.cli", "stimuli", "Build, check and preview stimulus sets."),
     "serve": ("study_app.cli", "serve", "Serve a study to participants (production WSGI server)."),
     "export": ("study_app.cli", "export", "Export the responses of a study database as CSV/JSON."),

@@ -136,6 +136,27 @@ def lexicon(check: str | None, as_json: bool) -> None:
         click.echo(f"{r[0]:<{w[0]}}  {r[1]:<{w[1]}}  {r[2]:<{w[2]}}  {r[3]}")
 
 
+@click.command("presets")
+@click.option("--json", "as_json", is_flag=True,
+              help="Print a JSON list of {name, source, description, expressivity} instead of a table.")
+def presets(as_json: bool) -> None:
+    """List the qualitative expressivity presets: name, source (paper or gesturelab), values."""
+    from .presets import load_presets
+    from .vocab import DIMENSIONS
+
+    table = _call(load_presets)
+    if as_json:
+        click.echo(json.dumps([{"name": p.name, "source": p.source, "description": p.description,
+                                "expressivity": {c: p.values[c] for c in DIMENSIONS}}
+                               for p in table.values()], indent=2))
+        return
+    w = max(len(n) for n in table) if table else 4
+    click.echo(f"{'name':<{w}}  {'source':<10}  " + "  ".join(f"{c:>5}" for c in DIMENSIONS) + "  description")
+    for p in table.values():
+        click.echo(f"{p.name:<{w}}  {p.source:<10}  " + "  ".join(f"{p.values[c]:>5.2f}" for c in DIMENSIONS)
+                   + f"  {p.description}")
+
+
 @click.command("synth")
 @click.argument("target")
 @click.option("-o", "--output", type=click.Path(dir_okay=False), required=True,

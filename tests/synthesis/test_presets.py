@@ -40,3 +40,25 @@ def test_cli_preset_then_set_overrides(tmp_path):
 def test_cli_unknown_preset_is_a_clean_error():
     r = CliRunner().invoke(features, ["beat_down", "--preset", "grumpy"])
     assert r.exit_code == 2 and "unknown preset" in r.output and "Traceback" not in r.output
+
+
+def test_presets_command_lists_them_as_json_and_as_a_table() -> None:
+    import json
+
+    from click.testing import CliRunner
+
+    from gesturelab.cli import main
+
+    r = CliRunner().invoke(main, ["presets", "--json"])
+    assert r.exit_code == 0, r.output
+    items = json.loads(r.output)
+    assert {"name", "source", "description", "expressivity"} <= set(items[0])
+    by_name = {p["name"]: p for p in items}
+    assert by_name["abrupt"]["source"] == "paper"
+    assert by_name["abrupt"]["expressivity"] == {"oac": 0.6, "spc": 0.0, "tmp": 1.0, "flt": -1.0, "pwr": 1.0,
+                                                 "rep": -1.0}
+    assert all(p["source"] in ("paper", "gesturelab") for p in items)
+    assert {p["name"] for p in items} == set(load_presets())
+    table = CliRunner().invoke(main, ["presets"])
+    assert table.exit_code == 0 and all(name in table.output for name in load_presets())
+    assert "presets" in CliRunner().invoke(main, ["--help"]).output
