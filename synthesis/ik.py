@@ -116,11 +116,14 @@ def axis_rotation(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
 
 
 def reach_limits(
+    reach_fraction: float,
     upper: float = UPPER_ARM_LENGTH,
     fore: float = FOREARM_LENGTH,
-    reach_fraction: float = 0.99,
 ) -> tuple[float, float]:
-    """(min, max) shoulder-wrist distance the solver accepts, metres."""
+    """(min, max) shoulder-wrist distance the solver accepts, metres.
+
+    ``reach_fraction`` is the profile's ``body.reach_fraction`` (no default: it is a mapping
+    constant, and the profile is its one home)."""
     if not (upper > 0 and fore > 0):
         raise ValueError(f"segment lengths must be positive, got {upper!r} and {fore!r}")
     if not 0.0 < reach_fraction <= 1.0:
@@ -134,9 +137,9 @@ def reach_limits(
 def clamp_reach(
     shoulder: np.ndarray,
     goals: np.ndarray,
+    reach_fraction: float,
     upper: float = UPPER_ARM_LENGTH,
     fore: float = FOREARM_LENGTH,
-    reach_fraction: float = 0.99,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Pull goals into the reachable shell along the shoulder-goal line.
 
@@ -147,7 +150,7 @@ def clamp_reach(
     g = np.atleast_2d(np.asarray(goals, dtype=float))
     if not np.isfinite(g).all():
         raise ValueError("wrist goals must be finite")
-    lo, hi = reach_limits(upper, fore, reach_fraction)
+    lo, hi = reach_limits(reach_fraction, upper, fore)
     d = g - s
     dist = _norm(d)
     n = np.where(dist[:, None] > 1e-12, d / np.maximum(dist, 1e-12)[:, None], _DOWN)
@@ -213,9 +216,9 @@ def solve_arm(
     goals: np.ndarray,
     swivel: np.ndarray,
     side: str,
+    reach_fraction: float,
     upper: float = UPPER_ARM_LENGTH,
     fore: float = FOREARM_LENGTH,
-    reach_fraction: float = 0.99,
     parent_global: np.ndarray | None = None,
 ) -> ArmPose:
     """Solve the arm for (N, 3) wrist goals and (N,) swivel angles (rad).
@@ -226,7 +229,7 @@ def solve_arm(
     """
     _check_side(side)
     s = np.asarray(shoulder, dtype=float).reshape(3)
-    g, clamped = clamp_reach(s, goals, upper, fore, reach_fraction)
+    g, clamped = clamp_reach(s, goals, reach_fraction, upper, fore)
     theta = np.broadcast_to(np.asarray(swivel, dtype=float), (g.shape[0],))
     if not np.isfinite(theta).all():
         raise ValueError("swivel angles must be finite")

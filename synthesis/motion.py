@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from . import hands, ik, palm, tcb
-from .animation import Animation
+from .animation import DEFAULT_FPS, Animation
 from .plan import ArmKey, GesturePlan
 from .skeleton import FOREARM_LENGTH, UPPER_ARM_LENGTH, Skeleton, default_skeleton
 from .vocab import HAND_SHAPES, PALM_ORIENTATIONS
@@ -191,8 +191,8 @@ def _arm_frames(
     # targets are pulled back first (REFERENCE.md "Gesture space"), so the splines run through
     # reachable keys; IK clamps again per frame where a spline itself overshoots. Wrist xyz and
     # swivel share key times and TCB values: one spline of four columns.
-    wrist, _ = ik.clamp_reach(key_shoulders, table[:, _W], UPPER_ARM_LENGTH, FOREARM_LENGTH,
-                              reach_fraction)
+    wrist, _ = ik.clamp_reach(key_shoulders, table[:, _W], reach_fraction, UPPER_ARM_LENGTH,
+                              FOREARM_LENGTH)
     swivel = table[:, _SW]
     values = np.column_stack([wrist, swivel])
     m_in, m_out = tcb._kb_core(kt, values, params, starts=starts)
@@ -201,8 +201,8 @@ def _arm_frames(
 
     # 2. IK of every frame (for the joint rotations) and every key (for the palm) in one pass.
     s_rows = np.concatenate([np.repeat(arm_shoulders, n, axis=0), key_shoulders])
-    g, _ = ik.clamp_reach(s_rows, np.concatenate([path[:, :3], wrist]), UPPER_ARM_LENGTH,
-                          FOREARM_LENGTH, reach_fraction)
+    g, _ = ik.clamp_reach(s_rows, np.concatenate([path[:, :3], wrist]), reach_fraction,
+                          UPPER_ARM_LENGTH, FOREARM_LENGTH)
     blocks = tuple((s, n) for s in sides) + tuple(zip(sides, counts, strict=True))
     _, _, rs, re = ik._solve(s_rows, g, np.concatenate([path[:, 3], swivel]), blocks,
                              UPPER_ARM_LENGTH, FOREARM_LENGTH)
@@ -228,8 +228,12 @@ def _arm_frames(
                 curves[c * n:(c + 1) * n, 2:]) for c, s in enumerate(sides)}
 
 
-def animate(plan: GesturePlan, fps: float = 25.0, reach_fraction: float = 0.99) -> Animation:
+def animate(plan: GesturePlan, reach_fraction: float, fps: float = DEFAULT_FPS) -> Animation:
     """Sample ``plan`` at ``fps`` over [0, plan.duration] into an Animation on the default skeleton.
+
+    ``reach_fraction`` is the profile's ``body.reach_fraction`` (targets beyond it are pulled back);
+    it has no default because it is a mapping constant (``synthesis.api.animate_plan`` passes it
+    from the loaded profile).
 
     Raises ValueError naming the arm, key and field for invalid keys (unknown palm or hand shape,
     non-increasing times, non-finite values, TCB or blend outside [-1, 1]).

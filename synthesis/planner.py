@@ -93,8 +93,10 @@ def hold_duration(base: float, tmp: float, profile: Profile) -> float:
     return max(0.0, base * (1.0 - profile.timing.hold_tmp_k * tmp))
 
 
-def horizon_length(rep: float, t_rheme: float, x: float = 1.5) -> float:
-    """Look-ahead span from the rheme start for stroke expansion (REFERENCE.md "REP").
+def horizon_length(rep: float, t_rheme: float, x: float) -> float:
+    """Look-ahead span from the rheme start for stroke expansion (docs/reference.md, "REP").
+
+    ``x`` is the profile's ``repetition.horizon_x`` (the paper only says x > 1).
 
     rep = -1: 0 (no expansion); -1 < rep <= 0: (1 + rep) * t_rheme (rep = 0: the rheme);
     rep > 0: x * (1 + rep) * t_rheme, beyond the rheme's end.

@@ -170,9 +170,9 @@ def test_repetition_retraction_magnitude() -> None:
 
 def test_rep_horizons() -> None:
     t = 2.0
-    assert horizon_length(-1.0, t) == 0.0
-    assert horizon_length(-0.5, t) == pytest.approx(1.0)  # (1 - 0.5) * 2
-    assert horizon_length(0.0, t) == pytest.approx(2.0)  # the rheme itself
+    assert horizon_length(-1.0, t, x=1.5) == 0.0
+    assert horizon_length(-0.5, t, x=1.5) == pytest.approx(1.0)  # (1 - 0.5) * 2
+    assert horizon_length(0.0, t, x=1.5) == pytest.approx(2.0)  # the rheme itself
     assert horizon_length(0.5, t, x=1.5) == pytest.approx(4.5)  # 1.5 * 1.5 * 2
     assert horizon_length(1.0, t, x=1.5) == pytest.approx(6.0)  # 1.5 * 2 * 2
     assert PAPER.repetition.horizon_x == 1.5

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from functools import partial
 
 import numpy as np
 import pytest
@@ -11,11 +12,15 @@ from hypothesis import strategies as st
 
 from synthesis import ik
 from synthesis.animation import Animation
+from synthesis.profiles import load_profile
 from synthesis.skeleton import FOREARM_LENGTH, UPPER_ARM_LENGTH, default_skeleton
 
 SKEL = default_skeleton()
 REACH = UPPER_ARM_LENGTH + FOREARM_LENGTH
 PREFIX = {"right": "r", "left": "l"}
+# The reach limit is a profile constant: the solver takes it from the caller.
+FRAC = load_profile("paper-2005").body.reach_fraction
+solve_arm = partial(ik.solve_arm, reach_fraction=FRAC)
 
 
 def shoulder_of(side: str) -> np.ndarray:
@@ -42,7 +47,7 @@ def animation_of(poses: dict[str, ik.ArmPose], n: int) -> Animation:
 def test_forward_kinematics_reaches_reachable_goals_for_both_arms() -> None:
     n = 2000
     goals = {s: random_goals(s, n, seed=i) for i, s in enumerate(("right", "left"))}
-    poses = {s: ik.solve_arm(shoulder_of(s), g, th, s) for s, (g, th) in goals.items()}
+    poses = {s: solve_arm(shoulder_of(s), g, th, s) for s, (g, th) in goals.items()}
     anim = animation_of(poses, n)
     for side, (g, _) in goals.items():
         p = PREFIX[side]
@@ -55,7 +60,7 @@ def test_forward_kinematics_reaches_reachable_goals_for_both_arms() -> None:
 def test_segment_lengths_are_constant_across_frames() -> None:
     n = 1500
     goals = {s: random_goals(s, n, seed=10 + i, lo=0.0, hi=1.6) for i, s in enumerate(("right", "left"))}
-    anim = animation_of({s: ik.solve_arm(shoulder_of(s), g, th, s) for s, (g, th) in goals.items()}, n)
+    anim = animation_of({s: solve_arm(shoulder_of(s), g, th, s) for s, (g, th) in goals.items()}, n)
     for p in ("r", "l"):
         sh, el, wr = (anim.joint_positions(f"{p}_{j}") for j in ("shoulder", "elbow", "wrist"))
         np.testing.assert_allclose(np.linalg.norm(el - sh, axis=1), UPPER_ARM_LENGTH, atol=1e-12)
@@ -65,7 +70,7 @@ def test_segment_lengths_are_constant_across_frames() -> None:
 @pytest.mark.parametrize("side", ["right", "left"])
 def test_swivel_recovered_from_the_pose(side: str) -> None:
     goals, theta = random_goals(side, 3000, seed=21)
-    pose = ik.solve_arm(shoulder_of(side), goals, theta, side)
+    pose = solve_arm(shoulder_of(side), goals, theta, side)
     anim = animation_of({side: pose}, len(goals))
     p = PREFIX[side]
     got = ik.swivel_from_pose(
@@ -84,7 +89,7 @@ def test_hand_computed_3_4_5_arm() -> None:
     s = np.array([0.1, 1.0, -0.2])
     goal = s + [0.0, 0.0, 0.5]
     for side, out in (("right", -1.0), ("left", 1.0)):
-        pose = ik.solve_arm(s, [goal, goal], [0.0, math.pi / 2], side, upper=0.3, fore=0.4,
+        pose = solve_arm(s, [goal, goal], [0.0, math.pi / 2], side, upper=0.3, fore=0.4,
                             reach_fraction=1.0)
         np.testing.assert_allclose(pose.elbow[0], s + [0.0, -0.24, 0.18], atol=1e-12)
         np.testing.assert_allclose(pose.elbow[1], s + [out * 0.24, 0.0, 0.18], atol=1e-12)
@@ -100,9 +105,9 @@ def test_theta_zero_is_the_lowest_elbow_and_positive_theta_swings_outward(side: 
         # goals in front of the shoulder, away from the vertical (where the lowest point is defined)
         goal = s + [rng.uniform(-0.3, 0.3), rng.uniform(-0.25, 0.2), rng.uniform(0.2, 0.45)]
         thetas = np.linspace(-math.pi, math.pi, 721)
-        pose = ik.solve_arm(s, np.tile(goal, (thetas.size, 1)), thetas, side)
+        pose = solve_arm(s, np.tile(goal, (thetas.size, 1)), thetas, side)
         assert abs(thetas[np.argmin(pose.elbow[:, 1])]) < 1e-9
-        small = ik.solve_arm(s, [goal, goal], [0.0, 0.2], side).elbow
+        small = solve_arm(s, [goal, goal], [0.0, 0.2], side).elbow
         assert out * (small[1, 0] - small[0, 0]) > 0.0  # outward
         assert small[1, 1] > small[0, 1]  # and up
 
@@ -110,7 +115,7 @@ def test_theta_zero_is_the_lowest_elbow_and_positive_theta_swings_outward(side: 
 def test_unreachable_goals_are_clamped_along_the_shoulder_goal_line() -> None:
     s = shoulder_of("right")
     far = s + np.array([[0.0, 0.0, 2.0], [-3.0, 4.0, 0.0], [0.0, -0.573, 0.0]])
-    pose = ik.solve_arm(s, far, np.zeros(3), "right")
+    pose = solve_arm(s, far, np.zeros(3), "right")
     assert pose.clamped.all()
     # hand-computed: 0.99 * (0.303 + 0.270) = 0.56727 m from the shoulder, same direction
     expected = s + (far - s) / np.linalg.norm(far - s, axis=1, keepdims=True) * 0.56727
@@ -122,8 +127,8 @@ def test_unreachable_goals_are_clamped_along_the_shoulder_goal_line() -> None:
 def test_goals_too_close_or_at_the_shoulder_never_give_nan() -> None:
     s = shoulder_of("left")
     close = s + np.array([[0.0, 0.0, 0.0], [0.01, 0.0, 0.0], [0.0, 1e-14, 0.0], [0.0, 0.0, -0.05]])
-    pose = ik.solve_arm(s, close, np.array([0.0, 1.0, -2.0, 3.0]), "left")
-    lo, _ = ik.reach_limits()
+    pose = solve_arm(s, close, np.array([0.0, 1.0, -2.0, 3.0]), "left")
+    lo, _ = ik.reach_limits(FRAC)
     # hand-computed minimum: elbow flexed 150 deg, |s-w|^2 = l1^2 + l2^2 - 2 l1 l2 cos 30 deg
     assert lo == pytest.approx(math.sqrt(0.303**2 + 0.270**2 - 2 * 0.303 * 0.270 * math.cos(math.pi / 6)))
     assert np.isfinite(pose.elbow).all() and np.isfinite(pose.shoulder_local).all()
@@ -146,14 +151,14 @@ def test_near_vertical_arms_are_continuous_and_finite() -> None:
             s + 0.5 * np.column_stack([zero(fwd), sign * np.cos(fwd), np.sin(fwd)]),
             s + 0.5 * np.column_stack([np.sin(side), sign * np.cos(side), zero(side)]),
         ):
-            pose = ik.solve_arm(s, goals, np.full(len(goals), 0.35), "right")
+            pose = solve_arm(s, goals, np.full(len(goals), 0.35), "right")
             assert np.isfinite(pose.elbow).all()
             assert np.linalg.norm(np.diff(pose.elbow, axis=0), axis=1).max() < 2e-3
 
 
 def test_elbow_is_a_single_axis_hinge() -> None:
     goals, theta = random_goals("right", 500, seed=3)
-    pose = ik.solve_arm(shoulder_of("right"), goals, theta, "right")
+    pose = solve_arm(shoulder_of("right"), goals, theta, "right")
     r = pose.elbow_local
     np.testing.assert_allclose(r @ ik.ELBOW_AXIS, np.tile(ik.ELBOW_AXIS, (500, 1)), atol=1e-12)
     np.testing.assert_allclose(np.swapaxes(r, 1, 2) @ r, np.tile(np.eye(3), (500, 1, 1)),
@@ -165,7 +170,7 @@ def test_elbow_is_a_single_axis_hinge() -> None:
 
 def test_shoulder_rotations_are_proper() -> None:
     goals, theta = random_goals("left", 500, seed=4, lo=0.0, hi=1.5)
-    r = ik.solve_arm(shoulder_of("left"), goals, theta, "left").shoulder_local
+    r = solve_arm(shoulder_of("left"), goals, theta, "left").shoulder_local
     np.testing.assert_allclose(np.linalg.det(r), 1.0, atol=1e-12)
     np.testing.assert_allclose(np.swapaxes(r, 1, 2) @ r, np.tile(np.eye(3), (500, 1, 1)),
                                atol=1e-12)
@@ -174,11 +179,11 @@ def test_shoulder_rotations_are_proper() -> None:
 def test_bad_arguments() -> None:
     s = shoulder_of("right")
     with pytest.raises(ValueError, match="side"):
-        ik.solve_arm(s, [[0.0, 0.0, 0.3]], [0.0], "middle")
+        solve_arm(s, [[0.0, 0.0, 0.3]], [0.0], "middle")
     with pytest.raises(ValueError, match="finite"):
-        ik.solve_arm(s, [[np.nan, 0.0, 0.3]], [0.0], "right")
+        solve_arm(s, [[np.nan, 0.0, 0.3]], [0.0], "right")
     with pytest.raises(ValueError, match="reach_fraction"):
-        ik.solve_arm(s, [[0.0, 0.0, 0.3]], [0.0], "right", reach_fraction=1.5)
+        solve_arm(s, [[0.0, 0.0, 0.3]], [0.0], "right", reach_fraction=1.5)
 
 
 def test_axis_rotation_by_hand() -> None:
@@ -194,10 +199,10 @@ def test_axis_rotation_by_hand() -> None:
 )
 def test_any_goal_gives_a_valid_arm_that_fk_confirms(side, goal, theta) -> None:
     s = shoulder_of(side)
-    pose = ik.solve_arm(s, np.asarray([goal]) + s, [theta], side)
+    pose = solve_arm(s, np.asarray([goal]) + s, [theta], side)
     anim = animation_of({side: pose}, 1)
     p = PREFIX[side]
-    lo, hi = ik.reach_limits()
+    lo, hi = ik.reach_limits(FRAC)
     d = float(np.linalg.norm(pose.wrist[0] - s))
     assert lo - 1e-12 <= d <= hi + 1e-12
     np.testing.assert_allclose(anim.joint_positions(f"{p}_wrist")[0], pose.wrist[0], atol=1e-6)
@@ -211,8 +216,8 @@ def test_left_arm_is_the_mirror_image_of_the_right() -> None:
     mirror = np.diag([-1.0, 1.0, 1.0])
     goals, theta = random_goals("right", 300, seed=8)
     s = shoulder_of("right")
-    r = ik.solve_arm(s, goals, theta, "right")
-    left = ik.solve_arm(s @ mirror, goals @ mirror, theta, "left")
+    r = solve_arm(s, goals, theta, "right")
+    left = solve_arm(s @ mirror, goals @ mirror, theta, "left")
     np.testing.assert_allclose(left.elbow, r.elbow @ mirror, atol=1e-12)
     np.testing.assert_allclose(left.shoulder_local, mirror @ r.shoulder_local @ mirror, atol=1e-12)
     np.testing.assert_allclose(left.elbow_local, mirror @ r.elbow_local @ mirror, atol=1e-12)

@@ -3,19 +3,24 @@
 from __future__ import annotations
 
 import math
+from functools import partial
 
 import numpy as np
 import pytest
 
-from synthesis import hands, ik, palm, tcb
+from synthesis import hands, ik, motion, palm, tcb
 from synthesis.animation import RealisedGesture
-from synthesis.motion import animate, frame_times
+from synthesis.motion import frame_times
 from synthesis.plan import ArmKey, GesturePlan
+from synthesis.profiles import load_profile
 from synthesis.skeleton import FOREARM_LENGTH, UPPER_ARM_LENGTH, default_skeleton
 
 SKEL = default_skeleton()
 REST = SKEL.rest_positions()
 PREFIX = {"right": "r", "left": "l"}
+# The reach limit is a profile constant: the motion layer takes it from the caller.
+FRAC = load_profile("paper-2005").body.reach_fraction
+animate = partial(motion.animate, reach_fraction=FRAC)
 
 
 def shoulder(side: str) -> np.ndarray:
@@ -87,11 +92,11 @@ def test_wrist_path_between_keys_is_the_tcb_spline_through_ik() -> None:
     anim = animate(GesturePlan(3.5, track, ()))
     kt = np.array([k.time for k in track])
     # the rest keys lie out of reach: pulled back first, then splined, then clamped per frame
-    keys, was = ik.clamp_reach(shoulder("right"), np.array([k.wrist for k in track]))
+    keys, was = ik.clamp_reach(shoulder("right"), np.array([k.wrist for k in track]), FRAC)
     assert was[0] and was[-1] and not was[1:-1].any()
     goals = tcb.evaluate(kt, keys, np.array([(k.tension, k.continuity, k.bias) for k in track]),
                          anim.times)
-    reached, _ = ik.clamp_reach(shoulder("right"), goals)
+    reached, _ = ik.clamp_reach(shoulder("right"), goals, FRAC)
     np.testing.assert_allclose(anim.joint_positions("r_wrist"), reached, atol=1e-6)
 
 
@@ -269,7 +274,7 @@ def test_palm_rotation_of_the_left_hand_mirrors_the_right(palm_name: str) -> Non
     theta = rng.uniform(0.0, 1.2, 100)
     wrist = {}
     for side, m in (("right", np.eye(3)), ("left", mirror)):
-        arm = ik.solve_arm(s @ m, goals @ m, theta, side)
+        arm = ik.solve_arm(s @ m, goals @ m, theta, side, FRAC)
         d = np.tile(palm.palm_direction(palm_name, side), (100, 1))
         wrist[side] = palm.wrist_rotation(*palm.wrist_angles(arm.forearm_global, d, side))
     np.testing.assert_allclose(wrist["left"], mirror @ wrist["right"] @ mirror, atol=1e-12)
@@ -290,7 +295,6 @@ def test_arm_stays_at_rest_through_a_long_pause_between_gestures():
         key(0.0, rest, "rest"), key(0.6, out, "stroke_end"), key(1.2, rest, "rest"),
         key(9.0, rest, "preparation"), key(9.6, out, "stroke_end"), key(10.2, rest, "rest"),
     )
-    from synthesis.motion import animate
 
     anim = animate(GesturePlan(duration=10.5, right=track, left=()))
     w = anim.joint_positions("r_wrist")
