@@ -27,7 +27,21 @@ from stimuli.build import build_stimuli, pad, render_job  # noqa: E402
 from stimuli.cache import ClipCache, clip_key  # noqa: E402
 from stimuli.encode import encode_mp4  # noqa: E402
 from stimuli.executors import make_executor  # noqa: E402
-from stimuli.render import RenderSettings, get_renderer, render_frames, scene_for  # noqa: E402
+from stimuli.render import (  # noqa: E402
+    Camera,
+    RenderSettings,
+    frame_camera,
+    framing_for,
+    get_renderer,
+    render_frames,
+    scene_for,
+)
+from synthesis.profiles import load_profile  # noqa: E402
+
+
+def camera_of(settings: RenderSettings) -> Camera:
+    """The generic agent's camera under the paper-2005 profile (what the benchmarks render)."""
+    return frame_camera(settings, framing_for(load_profile("paper-2005")))
 
 
 def pipeline_vs_pyrender(settings: RenderSettings, gesture: str, reps: int) -> None:
@@ -35,7 +49,7 @@ def pipeline_vs_pyrender(settings: RenderSettings, gesture: str, reps: int) -> N
 
     # warm up: GL context, shaders, meshes on the GPU side
     anim = synthesize_gesture(gesture, fps=settings.fps)
-    scene = scene_for(settings)
+    scene = scene_for(settings, camera_of(settings))
     scene.pose(anim.global_positions[0], anim.global_rotations[0])
     scene.render()
     tmp = Path(tempfile.mkdtemp(prefix="bench-render-"))
@@ -47,7 +61,7 @@ def pipeline_vs_pyrender(settings: RenderSettings, gesture: str, reps: int) -> N
     for i in range(reps):
         t0 = time.perf_counter()
         a = synthesize_gesture(gesture, expressivity={"spc": (i % 3 - 1) * 0.5}, fps=settings.fps)
-        n = encode_mp4(render_frames(a, settings), tmp / f"c{i}.mp4", settings.fps,
+        n = encode_mp4(render_frames(a, settings, camera_of(settings)), tmp / f"c{i}.mp4", settings.fps,
                        settings.width, settings.height, settings.crf)
         pipe += time.perf_counter() - t0
         t0 = time.perf_counter()
@@ -72,23 +86,25 @@ def worker_speedup(settings: RenderSettings, gesture: str, n_clips: int) -> None
                                fps=settings.fps)
         anims.append(pad(a, 0, a.n_frames))
     n_frames = sum(a.n_frames for a in anims)
+    cam = camera_of(settings)
     times = {}
     for workers in (1, 2):
         cache = Path(tempfile.mkdtemp(prefix=f"bench-w{workers}-"))
         with make_executor(workers) as (ex, _desc):
             # start-up (spawn + GL context) is excluded: one warm-up job per worker first
-            warm = [ex.submit(render_job, clip_key(anims[0], settings) + f"w{k}",
+            warm = [ex.submit(render_job, clip_key(anims[0], settings, cam) + f"w{k}",
                               anims[0].rotations, anims[0].root_positions, settings.fps, settings,
-                              0, str(cache)) for k in range(workers)]
+                              cam, 0, str(cache)) for k in range(workers)]
             for f in warm:
                 f.result()
             t0 = time.perf_counter()
-            futs = [ex.submit(render_job, clip_key(a, settings), a.rotations, a.root_positions,
-                              settings.fps, settings, 0, str(cache)) for a in anims]
+            futs = [ex.submit(render_job, clip_key(a, settings, cam), a.rotations,
+                              a.root_positions, settings.fps, settings, cam, 0, str(cache))
+                    for a in anims]
             for f in futs:
                 f.result()
             times[workers] = time.perf_counter() - t0
-        assert all(ClipCache(cache).lookup(clip_key(a, settings)) for a in anims)
+        assert all(ClipCache(cache).lookup(clip_key(a, settings, cam)) for a in anims)
         shutil.rmtree(cache, ignore_errors=True)
     print(f"[2] {n_clips} clips, {n_frames} frames: 1 worker {times[1]:.1f} s "
           f"({n_frames / times[1]:.1f} frames/s), 2 workers {times[2]:.1f} s "

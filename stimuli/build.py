@@ -33,7 +33,7 @@ from .check import CheckReport, check_stimuli
 from .design import ClipSpec, Design, DesignError, PairSpec, load_design
 from .executors import InlineExecutor, default_workers, make_executor
 from .manifest import write_manifest
-from .render import RenderSettings, frame_camera
+from .render import Camera, Framing, RenderSettings, frame_camera, framing_for
 
 PROGRESS = ".progress.jsonl"
 
@@ -69,6 +69,17 @@ class BuildReport:
 
 
 # ------------------------------------------------------------------------------- synthesis
+def design_framing(design: Design) -> Framing:
+    """The framing of every clip of ``design``: its profile's factors and reach, widened by each
+    base agent's own factors, so that all clips of a set share one camera (a pair's two clips
+    must, and one camera for the whole set keeps the mannequin the same size on every trial)."""
+    from synthesis.agents import load_agent
+    from synthesis.profiles import load_profile
+
+    agents = {b.agent for b in design.bases if b.agent is not None}
+    return framing_for(load_profile(design.profile), [load_agent(a) for a in sorted(agents)])
+
+
 def synthesize_clip(design: Design, spec: ClipSpec) -> Animation:
     """The raw (unpadded) animation of one clip, from the synthesis package's public API."""
     import synthesis
@@ -119,7 +130,7 @@ def poster_frame(anim: Animation, lead_frames: int) -> int:
 
 # ------------------------------------------------------------------------------- render job
 def render_job(key: str, rotations: np.ndarray, root_positions: np.ndarray, fps: float,
-               settings: RenderSettings, poster: int, cache_root: str,
+               settings: RenderSettings, camera: Camera, poster: int, cache_root: str,
                audio_text: Any = None) -> dict[str, Any]:
     """Render and encode one clip into the cache (runs in a worker; arguments are picklable)."""
     from .encode import encode_mp4, probe, write_png
@@ -138,7 +149,7 @@ def render_job(key: str, rotations: np.ndarray, root_positions: np.ndarray, fps:
     poster_img: list[np.ndarray] = []
 
     def frames() -> Any:
-        for i, f in enumerate(render_frames(anim, settings)):
+        for i, f in enumerate(render_frames(anim, settings, camera)):
             if i == poster:
                 poster_img.append(f)
             yield f
@@ -179,6 +190,7 @@ def build_stimuli(design_path: str | Path, out_dir: str | Path, workers: int | N
     out.mkdir(parents=True, exist_ok=True)
     cache = ClipCache(cache_dir or os.environ.get("GESTURELAB_CACHE") or out / ".cache")
     settings = design.render
+    camera = frame_camera(settings, design_framing(design))  # one camera for the whole set
     fps = float(settings.fps)
     specs = design.clips()
     pairs = design.pairs()
@@ -201,7 +213,7 @@ def build_stimuli(design_path: str | Path, out_dir: str | Path, workers: int | N
     for spec in specs:
         anim = pad(raw[spec], lead, length[spec.base])
         audio_text = _speech_words(raw[spec], lead / fps) if design.speech else None
-        key = clip_key(anim, settings, json.dumps(audio_text) if audio_text else None)
+        key = clip_key(anim, settings, camera, json.dumps(audio_text) if audio_text else None)
         clips[spec] = {"key": key, "anim": anim, "features": clip_features(raw[spec])}
         if cache.lookup(key) is None and all(j[1] != key for j in jobs):  # identical motion once
             jobs.append((spec, key, anim, poster_frame(anim, lead), audio_text))
@@ -221,7 +233,7 @@ def build_stimuli(design_path: str | Path, out_dir: str | Path, workers: int | N
                 while todo and len(pending) < window:
                     spec, key, a, poster, audio = todo.pop(0)
                     fut = ex.submit(render_job, key, np.asarray(a.rotations),
-                                    np.asarray(a.root_positions), fps, settings, poster,
+                                    np.asarray(a.root_positions), fps, settings, camera, poster,
                                     str(cache.root), audio)
                     pending[fut] = spec
                 done, _ = wait(pending, return_when=FIRST_COMPLETED)
@@ -242,7 +254,7 @@ def build_stimuli(design_path: str | Path, out_dir: str | Path, workers: int | N
             if bar is not None:
                 bar.close()
 
-    manifest = _manifest(design, clips, pairs, cache, out, settings)  # links the clips into out
+    manifest = _manifest(design, clips, pairs, cache, out, settings, camera)  # links the clips into out
     report = check_stimuli(out, manifest=manifest)  # before writing: never a manifest unchecked
     for p in manifest["pairs"]:
         p["check"] = report.pair_results.get(p["id"], {"passed": True, "reasons": []})
@@ -296,8 +308,9 @@ def clip_id(spec: ClipSpec, key: str) -> str:
 
 
 def _manifest(design: Design, clips: dict[ClipSpec, dict[str, Any]], pairs: list[PairSpec],
-              cache: ClipCache, out: Path, settings: RenderSettings) -> dict[str, Any]:
-    framing = frame_camera(settings).fingerprint()
+              cache: ClipCache, out: Path, settings: RenderSettings,
+              camera: Camera) -> dict[str, Any]:
+    framing = camera.fingerprint()
     records = []
     ids: dict[ClipSpec, str] = {}
     for spec, c in clips.items():

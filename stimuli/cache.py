@@ -2,7 +2,8 @@
 
 Why content addressing: the key hashes the synthesised motion itself (the arrays, not the design
 entry that produced it), the avatar and renderer versions, the render settings and the software
-version. So a changed lexicon entry or profile constant re-renders exactly the clips whose motion
+version, and the camera where it differs from the one every clip had before the framing followed
+the profile (see :func:`clip_key`). So a changed lexicon entry or profile constant re-renders exactly the clips whose motion
 changed, and an unchanged rebuild renders nothing. Entries are complete or absent: the MP4 is
 renamed into place last, after its poster and metadata.
 """
@@ -13,6 +14,7 @@ import hashlib
 import json
 import os
 import shutil
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +22,7 @@ import numpy as np
 
 from synthesis.animation import Animation
 
-from .render import RenderSettings, render_identity
+from .render import Camera, Framing, RenderSettings, frame_camera, render_identity
 
 STIMULI_VERSION = "0.1.0"  # bump when encoding or posing code changes pixels
 
@@ -34,10 +36,26 @@ def motion_digest(anim: Animation) -> str:
     return h.hexdigest()
 
 
-def clip_key(anim: Animation, settings: RenderSettings, audio: str | None = None) -> str:
-    """The cache key of one clip (64 hex digits)."""
+# Keys made before the framing followed the profile (stimuli 0.1.0) named no camera: every clip had
+# the camera of this framing (the engine's spc = +1 factors and reach limit, which both shipped
+# profiles hold). A camera identical to it keeps those keys, so a design whose framing did not change
+# keeps its cache; any other camera is part of the key. This identifies old cache entries only:
+# no clip is framed with it (framing comes from the profile and agents, stimuli.render.framing_for).
+_UNKEYED_FRAMING = Framing(((1.0, 1.0, 1.0), (1.0 + 1.3, 1.0 + 0.6, 1.0 + 0.25)), 0.99)
+
+
+@lru_cache(maxsize=32)
+def _unkeyed_camera(settings: RenderSettings) -> str:
+    return frame_camera(settings, _UNKEYED_FRAMING).fingerprint()
+
+
+def clip_key(anim: Animation, settings: RenderSettings, camera: Camera,
+             audio: str | None = None) -> str:
+    """The cache key of one clip (64 hex digits); ``camera`` is the one it is rendered with."""
     ident = {"motion": motion_digest(anim), "render": settings.key(), **render_identity(),
              "stimuli": STIMULI_VERSION, "audio": audio or ""}
+    if camera.fingerprint() != _unkeyed_camera(settings):
+        ident["framing"] = camera.fingerprint()
     return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()
 
 

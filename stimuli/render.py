@@ -6,8 +6,10 @@ Why these choices:
 - One ``OffscreenRenderer`` per process (module cache): creating a GL context costs ~0.5 s and
   llvmpipe contexts are not free; worker processes each create theirs on first use.
 - The camera is fixed and frontal, and its framing is computed from the McNeill gesture space scaled
-  by the largest spatial-extent factors, so that the wrists and hands stay in frame at spc = +1 and
-  both clips of a pair are framed identically.
+  by the spatial-extent factors in use (the profile's, and an agent's own where it sets them) and
+  pulled inside the profile's reach, so that the wrists and hands stay in frame at spc = +1 and
+  both clips of a pair are framed identically. No factor is copied here: they come from the
+  profile and agent files (docs/stimuli.md, "Framing").
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ import json
 import math
 import os
 import threading
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -39,7 +41,9 @@ def _choose_gl_platform() -> None:
 
 _choose_gl_platform()
 
+from synthesis.agents import Agent  # noqa: E402
 from synthesis.animation import Animation  # noqa: E402
+from synthesis.profiles import Profile  # noqa: E402
 from synthesis.skeleton import (  # noqa: E402
     FOREARM_LENGTH,
     LEFT_SHOULDER,
@@ -51,9 +55,6 @@ from synthesis.vocab import SECTOR_X, SECTOR_Y, SECTOR_Z  # noqa: E402
 
 from .avatar import avatar_digest, joint_meshes, joint_poses  # noqa: E402
 
-# Largest sector scaling of the engine profile (REFERENCE.md "SPC", spc = +1) and reach limit.
-SPC_MAX_FACTORS = (1.3, 0.6, 0.25)
-REACH_FRACTION = 0.99
 HAND_REACH = 0.20  # m from the wrist to the farthest fingertip, with a little slack
 BODY_BOX = ((-0.26, -0.16, -0.20), (0.26, 0.92, 0.16))  # trunk, head, hanging hands at rest
 
@@ -124,16 +125,58 @@ class Camera:
         return hashlib.sha256(raw.encode()).hexdigest()[:16]
 
 
-def gesture_space_points() -> np.ndarray:
-    """Wrist positions at every sector corner, scaled at spc = +1 and pulled back inside reach."""
+Vec3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class Framing:
+    """What the camera must keep in view, taken from the profile and agents in use.
+
+    ``scales``: per-axis multipliers of the sector grid (1 + spc f at spc = +1 and -1 of every
+    factor set in use, and the unscaled grid); ``reach_fraction``: the profile's reach limit.
+    Built by :func:`framing_for`; a frozen value, so it travels to render workers as it is.
+    """
+
+    scales: tuple[Vec3, ...]
+    reach_fraction: float
+
+    def __post_init__(self) -> None:
+        if not self.scales:
+            raise ValueError("a framing needs at least one sector scaling")
+        if not 0.0 < self.reach_fraction <= 1.0:
+            raise ValueError(f"reach_fraction must be in (0, 1], got {self.reach_fraction!r}")
+
+
+def framing_for(profile: Profile, agents: Iterable[Agent] = ()) -> Framing:
+    """The framing of clips made with ``profile``, by the generic agent and each of ``agents``.
+
+    Each agent contributes its own factors where it sets them (the profile's elsewhere), exactly
+    as the planner scales its sectors; the extremes spc = +1 and -1 bound every value in between.
+    """
+    sp = profile.spatial
+    sets = [(sp.expand, sp.contract)]
+    sets += [(a.factors(1.0, sp.expand, sp.contract), a.factors(-1.0, sp.expand, sp.contract))
+             for a in agents]
+    scales: list[Vec3] = [(1.0, 1.0, 1.0)]
+    for expand, contract in sets:
+        for f, spc in ((expand, 1.0), (contract, -1.0)):
+            scale = tuple(1.0 + spc * float(v) for v in f)
+            if scale not in scales:
+                scales.append(scale)  # type: ignore[arg-type]
+    return Framing(tuple(scales), float(profile.body.reach_fraction))
+
+
+def gesture_space_points(framing: Framing) -> np.ndarray:
+    """Wrist positions at every sector corner, at each of the framing's scalings, pulled back
+    inside its reach (both arms, the left mirrored)."""
     plexus = np.array(SOLAR_PLEXUS)
-    reach = REACH_FRACTION * (UPPER_ARM_LENGTH + FOREARM_LENGTH)
+    reach = framing.reach_fraction * (UPPER_ARM_LENGTH + FOREARM_LENGTH)
     xs, ys, zs = (np.array(list(d.values())) / 100.0 for d in (SECTOR_X, SECTOR_Y, SECTOR_Z))
     grid = np.array(np.meshgrid(xs, ys, zs, indexing="ij")).reshape(3, -1).T
     out = []
     for shoulder, mirror in ((np.array(RIGHT_SHOULDER), 1.0), (np.array(LEFT_SHOULDER), -1.0)):
-        for scale in (np.ones(3), 1.0 + np.array(SPC_MAX_FACTORS)):
-            p = grid * scale * np.array([mirror, 1.0, 1.0]) + plexus
+        for scale in framing.scales:
+            p = grid * np.array(scale) * np.array([mirror, 1.0, 1.0]) + plexus
             d = p - shoulder
             n = np.linalg.norm(d, axis=1, keepdims=True)
             p = np.where(n > reach, shoulder + d / np.maximum(n, 1e-9) * reach, p)
@@ -141,9 +184,10 @@ def gesture_space_points() -> np.ndarray:
     return np.concatenate(out)
 
 
-def frame_camera(settings: RenderSettings) -> Camera:
-    """The one camera for every clip of these settings: fits gesture space + hands + body."""
-    wrists = gesture_space_points()
+def frame_camera(settings: RenderSettings, framing: Framing) -> Camera:
+    """The one camera for every clip of these settings and framing: fits gesture space + hands +
+    body."""
+    wrists = gesture_space_points(framing)
     lo = np.minimum(wrists.min(axis=0) - HAND_REACH, BODY_BOX[0])
     hi = np.maximum(wrists.max(axis=0) + HAND_REACH, BODY_BOX[1])
     corners = np.array(np.meshgrid(*zip(lo, hi, strict=True), indexing="ij")).reshape(3, -1).T
@@ -192,11 +236,11 @@ def renderer_platform() -> str:
 class AvatarScene:
     """A pyrender scene holding the mannequin once; ``pose`` only moves its nodes."""
 
-    def __init__(self, settings: RenderSettings) -> None:
+    def __init__(self, settings: RenderSettings, camera: Camera) -> None:
         import pyrender
 
         self.settings = settings
-        self.camera = frame_camera(settings)
+        self.camera = camera
         scene = pyrender.Scene(bg_color=np.array(settings.background, dtype=float),
                                ambient_light=np.array([0.30, 0.30, 0.32], dtype=float))
         self.nodes = []
@@ -253,25 +297,27 @@ def _look_along(direction: np.ndarray) -> np.ndarray:
 _SCENES: dict[str, AvatarScene] = {}
 
 
-def scene_for(settings: RenderSettings) -> AvatarScene:
-    """Scenes are cached per settings so a worker builds the meshes once for all its clips."""
-    key = settings.key()
+def scene_for(settings: RenderSettings, camera: Camera) -> AvatarScene:
+    """Scenes are cached per settings and camera so a worker builds the meshes once for all its
+    clips."""
+    key = settings.key() + camera.fingerprint()
     if key not in _SCENES:
-        _SCENES[key] = AvatarScene(settings)
+        _SCENES[key] = AvatarScene(settings, camera)
     return _SCENES[key]
 
 
-def render_frames(anim: Animation, settings: RenderSettings) -> Iterator[np.ndarray]:
+def render_frames(anim: Animation, settings: RenderSettings, camera: Camera) -> Iterator[np.ndarray]:
     """Yield one RGB frame per animation frame."""
-    scene = scene_for(settings)
+    scene = scene_for(settings, camera)
     pos, rot = anim.global_positions, anim.global_rotations
     for t in range(anim.n_frames):
         scene.pose(pos[t], rot[t])
         yield scene.render()
 
 
-def render_still(anim: Animation, settings: RenderSettings, frame: int = 0) -> np.ndarray:
-    scene = scene_for(settings)
+def render_still(anim: Animation, settings: RenderSettings, camera: Camera,
+                 frame: int = 0) -> np.ndarray:
+    scene = scene_for(settings, camera)
     scene.pose(anim.global_positions[frame], anim.global_rotations[frame])
     return scene.render()
 

@@ -14,10 +14,12 @@ from stimuli_testlib import arm_synth  # type: ignore[import-not-found]
 
 from stimuli.design import ClipSpec
 from stimuli.encode import EncodeError, encode_mp4, probe, top_level_atoms
-from stimuli.render import RenderSettings, render_frames
+from stimuli.render import RenderSettings, frame_camera, framing_for, render_frames
+from synthesis.profiles import load_profile
 
 pytestmark = pytest.mark.render
 S = RenderSettings(width=160, height=120)
+CAM = frame_camera(S, framing_for(load_profile("paper-2005")))
 
 
 class _D:
@@ -30,7 +32,7 @@ def clip(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, int]:
                     (("oac", 1.0),))
     anim = arm_synth(_D, spec)
     path = tmp_path_factory.mktemp("enc") / "clip.mp4"
-    n = encode_mp4(render_frames(anim, S), path, 25, S.width, S.height)
+    n = encode_mp4(render_frames(anim, S, CAM), path, 25, S.width, S.height)
     assert n == anim.n_frames
     return path, n
 

@@ -8,11 +8,20 @@ import numpy as np
 import pytest
 from stimuli_testlib import pose_animation, rot_z  # type: ignore[import-not-found]
 
-from stimuli.render import RenderSettings, frame_camera, gesture_space_points, render_still
+from stimuli.render import (
+    RenderSettings,
+    frame_camera,
+    framing_for,
+    gesture_space_points,
+    render_still,
+)
+from synthesis.profiles import load_profile
 from synthesis.skeleton import FOREARM_LENGTH, RIGHT_SHOULDER, UPPER_ARM_LENGTH
 
 pytestmark = pytest.mark.render
 S = RenderSettings(width=160, height=120)
+FRAMING = framing_for(load_profile("paper-2005"))
+CAM = frame_camera(S, FRAMING)
 
 
 def foreground(img: np.ndarray) -> np.ndarray:
@@ -21,7 +30,7 @@ def foreground(img: np.ndarray) -> np.ndarray:
 
 
 def test_rest_pose_is_centred_and_background_is_the_float_colour() -> None:
-    img = render_still(pose_animation(), S)
+    img = render_still(pose_animation(), S, CAM)
     assert img.shape == (120, 160, 3) and img.dtype == np.uint8
     mask = foreground(img)
     # corners are plain background of the configured float colour
@@ -37,17 +46,17 @@ def test_right_arm_raised_sideways_appears_on_the_image_left_at_shoulder_height(
     # camera, the agent's right is on the viewer's left.
     raised = pose_animation(joint_angles={"r_shoulder": rot_z(-math.pi / 2)})
     rest = pose_animation()
-    m_raised, m_rest = foreground(render_still(raised, S)), foreground(render_still(rest, S))
-    cam = frame_camera(S)
+    m_raised = foreground(render_still(raised, S, CAM))
+    m_rest = foreground(render_still(rest, S, CAM))
     # Hand-computed wrist: shoulder + (upper arm + forearm) along -x.
     wrist = np.array([RIGHT_SHOULDER[0] - UPPER_ARM_LENGTH - FOREARM_LENGTH, RIGHT_SHOULDER[1],
                       RIGHT_SHOULDER[2]])
-    (u, v), = cam.project(wrist, S.width, S.height)
+    (u, v), = CAM.project(wrist, S.width, S.height)
     u, v = int(round(u)), int(round(v))
     assert m_raised[v - 1:v + 2, u - 1:u + 2].any()
     assert not m_rest[v - 1:v + 2, u - 1:u + 2].any()
     # The mirrored point on the agent's left side stays empty: nothing moved there.
-    (um, vm), = cam.project(wrist * [-1, 1, 1], S.width, S.height)
+    (um, vm), = CAM.project(wrist * [-1, 1, 1], S.width, S.height)
     assert not m_raised[int(vm) - 1:int(vm) + 2, int(um) - 1:int(um) + 2].any()
     # Whole left third of the image gains pixels at shoulder height, right third does not.
     band = slice(v - 3, v + 4)
@@ -57,8 +66,8 @@ def test_right_arm_raised_sideways_appears_on_the_image_left_at_shoulder_height(
 
 def test_fist_removes_the_extended_fingers_below_the_hand() -> None:
     arm_out = {"l_shoulder": rot_z(math.pi / 2)}  # left arm sideways: fingers point along +x
-    open_ = foreground(render_still(pose_animation(joint_angles=arm_out), S))
-    fist = foreground(render_still(pose_animation(joint_angles=arm_out, fist="left"), S))
+    open_ = foreground(render_still(pose_animation(joint_angles=arm_out), S, CAM))
+    fist = foreground(render_still(pose_animation(joint_angles=arm_out, fist="left"), S, CAM))
     assert open_.sum() > fist.sum()  # curled fingers cover fewer pixels
     # The open hand reaches farther out (to the image right) than the fist.
     assert np.nonzero(open_.any(axis=0))[0].max() > np.nonzero(fist.any(axis=0))[0].max()
@@ -67,8 +76,8 @@ def test_fist_removes_the_extended_fingers_below_the_hand() -> None:
 @pytest.mark.parametrize("size", [(160, 120), (320, 240), (240, 240)])
 def test_framing_keeps_the_whole_spc_plus_one_gesture_space_in_frame(size: tuple[int, int]) -> None:
     s = RenderSettings(width=size[0], height=size[1])
-    cam = frame_camera(s)
-    pts = gesture_space_points()
+    cam = frame_camera(s, FRAMING)
+    pts = gesture_space_points(FRAMING)
     # The spc = +1 XEP/YUpperEP corner of the right arm is far outside reach before clamping:
     # hand-computed (-50 * 2.3, 60 * 1.6 + 20, 15 * 1.25) cm = (-1.15, 1.16, 0.1875) m.
     reach = 0.99 * (UPPER_ARM_LENGTH + FOREARM_LENGTH)
@@ -85,7 +94,7 @@ def test_arm_stretched_to_the_extreme_up_and_out_stays_in_frame() -> None:
     # Arm fully stretched up-and-out at 135 deg: a real render shows no pixel at the border.
     pose = pose_animation(joint_angles={"r_shoulder": rot_z(-3 * math.pi / 4),
                                         "l_shoulder": rot_z(3 * math.pi / 4)})
-    mask = foreground(render_still(pose, S))
+    mask = foreground(render_still(pose, S, CAM))
     assert mask.sum() > 0
     assert not mask[0].any() and not mask[:, 0].any() and not mask[:, -1].any()
 
@@ -108,5 +117,5 @@ def test_pyrender2_fork_renders_under_numpy2_with_current_pyopengl() -> None:
     assert not hasattr(np, "infty")  # what broke the original pyrender
     assert version("pyrender2") >= "0.2.2"
     assert OpenGL.__version__ != "3.1.0"  # the pin of the original pyrender
-    img = render_still(pose_animation(), S)
+    img = render_still(pose_animation(), S, CAM)
     assert foreground(img).sum() > 500

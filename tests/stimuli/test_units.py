@@ -10,16 +10,19 @@ from stimuli_testlib import pose_animation, rot_z  # type: ignore[import-not-fou
 from stimuli.build import pad
 from stimuli.cache import clip_key
 from stimuli.check import check_pair, relative_change
-from stimuli.render import RenderSettings, gesture_space_points
+from stimuli.render import RenderSettings, frame_camera, framing_for, gesture_space_points
 from synthesis import Animation
-from synthesis.profiles import Claim
+from synthesis.profiles import Claim, load_profile
+
+FRAMING = framing_for(load_profile("paper-2005"))
+CAM = frame_camera(RenderSettings(width=96, height=72), FRAMING)
 
 
 def test_sector_point_scaled_at_spc_plus_one_unclamped() -> None:
     # XC, YCC, ZMiddle = (-15, 10, 25) cm; spc = +1 factors (1 + 1.3, 1 + 0.6, 1 + 0.25);
     # plus the solar plexus 20 cm above the pelvis: (-0.345, 0.36, 0.3125) m, within reach.
     expected = np.array([-0.345, 0.16 + 0.20, 0.3125])
-    pts = gesture_space_points()
+    pts = gesture_space_points(FRAMING)
     assert np.min(np.linalg.norm(pts - expected, axis=1)) < 1e-9
 
 
@@ -32,7 +35,7 @@ def test_far_sector_corner_is_pulled_back_inside_reach() -> None:
     d = raw - shoulder
     assert np.linalg.norm(d) == pytest.approx(1.2092, abs=1e-3)
     expected = shoulder + d / np.linalg.norm(d) * 0.56727
-    pts = gesture_space_points()
+    pts = gesture_space_points(FRAMING)
     assert np.min(np.linalg.norm(pts - expected, axis=1)) < 1e-6
 
 
@@ -108,12 +111,12 @@ def test_pairs_must_match_in_length_and_framing_and_catch_must_be_identical() ->
 def test_cache_key_follows_motion_and_settings_only() -> None:
     s = RenderSettings(width=96, height=72)
     a1, a2 = pose_animation(n=5), pose_animation(n=5)
-    assert clip_key(a1, s) == clip_key(a2, s)
+    assert clip_key(a1, s, CAM) == clip_key(a2, s, CAM)
     moved = pose_animation(n=5, joint_angles={"r_shoulder": rot_z(1e-4)})
-    assert clip_key(moved, s) != clip_key(a1, s)
-    assert clip_key(a1, RenderSettings(width=96, height=72, crf=23)) != clip_key(a1, s)
-    assert clip_key(a1, s, audio="x") != clip_key(a1, s)
-    assert clip_key(pose_animation(n=6), s) != clip_key(a1, s)
+    assert clip_key(moved, s, CAM) != clip_key(a1, s, CAM)
+    assert clip_key(a1, RenderSettings(width=96, height=72, crf=23), CAM) != clip_key(a1, s, CAM)
+    assert clip_key(a1, s, CAM, audio="x") != clip_key(a1, s, CAM)
+    assert clip_key(pose_animation(n=6), s, CAM) != clip_key(a1, s, CAM)
 
 
 def test_pad_holds_first_and_last_pose() -> None:
