@@ -24,7 +24,7 @@ REQUIRED_COLUMNS: tuple[str, ...] = (
     "true_dimension", "true_direction", "magnitude", "clip_a", "clip_b", "response_dimension",
     "response_direction", "correct_dimension", "correct", "rt_ms", "answered_at",
 )
-"""The export columns of CONTRACTS.md: an export without any of them is rejected."""
+"""The export columns of docs/contracts.md: an export without any of them is rejected."""
 
 EXTENDED_COLUMNS: dict[str, object] = {
     "study": "", "participant_status": "completed", "swapped": 0, "left_role": "A",

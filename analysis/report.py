@@ -2,7 +2,7 @@
 
 ``analyze(source)`` loads and validates the export, applies the study's exclusions, computes every
 table, model and diagnostic, and (with ``out_dir``) writes ``recognition.csv`` (exactly the
-CONTRACTS.md columns), the other CSV tables, ``summary.json``, figures as PNG and SVG, and
+docs/contracts.md columns), the other CSV tables, ``summary.json``, figures as PNG and SVG, and
 ``report.html`` (self-contained: figures embedded as base64 SVG, no external asset) plus
 ``report.md`` (figures linked from ``figures/``).
 """

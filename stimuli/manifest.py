@@ -1,4 +1,4 @@
-"""Reading and writing ``manifest.json`` (CONTRACTS.md "Stimulus set"), always atomically.
+"""Reading and writing ``manifest.json`` (docs/contracts.md, "Stimulus set"), always atomically.
 
 The manifest is the only thing the study app reads, so a half-written one must never exist: it is
 written to a temporary file in the same folder, flushed, fsynced and renamed over the old one.

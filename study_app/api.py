@@ -1,4 +1,4 @@
-"""The participant HTTP API (/api/v1), exactly as shared/CONTRACTS.md, plus additive endpoints.
+"""The participant HTTP API (/api/v1), exactly as docs/contracts.md, plus additive endpoints.
 
 Views are thin: parsing, auth header and status codes here; the logic lives in `runs`.
 """

@@ -47,7 +47,7 @@ def openapi_document() -> dict[str, Any]:
     return {
         "openapi": "3.1.0",
         "info": {"title": "gesturelab study API", "version": "1.0.0",
-                 "description": "Participant API of the gesturelab study app (shared/CONTRACTS.md)."},
+                 "description": "Participant API of the gesturelab study app (docs/contracts.md)."},
         "servers": [{"url": "/"}],
         "components": {
             "securitySchemes": {"bearer": {"type": "http", "scheme": "bearer"}},

@@ -19,7 +19,7 @@ import numpy as np
 
 from .skeleton import Skeleton, default_skeleton
 
-DEFAULT_FPS = 25.0  # MPEG-4 rate used by GRETA (REFERENCE.md "Output")
+DEFAULT_FPS = 25.0  # MPEG-4 rate used by GRETA (docs/reference.md, "Output")
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""The public Python API of the synthesis package (CONTRACTS.md "Python API").
+"""The public Python API of the synthesis package (docs/contracts.md, "Python API").
 
 ``plan_*`` stop at the GesturePlan (what, when, where); ``synthesize_*`` also run the motion layer
 and return an :class:`Animation` whose ``meta`` records the profile, the expressivity in force, the

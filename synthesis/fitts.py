@@ -1,4 +1,4 @@
-"""TMP: segment durations from a simplified Fitts' law (REFERENCE.md "TMP").
+"""TMP: segment durations from a simplified Fitts' law (docs/reference.md, "TMP").
 
 T = a + b * log2(D + 1), D in centimetres; b = b0 * (1 - k*tmp) * (1 - s_scale*s) where s is the
 transition's qualitative speed (-2 very slow .. +2 very fast). Movements shorter than the minimum

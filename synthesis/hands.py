@@ -6,7 +6,7 @@ a rotation about its skeleton ``flex_axis`` by its angle, so Animation.finger_fl
 angle back and Animation.hand_closure is the mean angle relative to the fist's. The skeleton has
 flexion axes only, so "spread" (abduction) cannot be told from "open" by the fingers' rotations.
 
-Power (REFERENCE.md "PWR", decision): where the hand shape is not fixed, the pose blends toward the
+Power (docs/reference.md, "PWR", decision): where the hand shape is not fixed, the pose blends toward the
 fist by max(pwr, 0) and toward the lax hand by max(-pwr, 0); the planner passes that as one number,
 ``blend`` in [-1, 1].
 """

@@ -2,7 +2,7 @@
 
 Tolani, Goswami & Badler (2000): with the shoulder and the wrist goal fixed, the elbow can only lie
 on a circle about the shoulder-wrist axis; one angle, the swivel theta, picks the point. The paper
-drives spatial extent partly through theta (REFERENCE.md "SPC"). Convention agreed with the
+drives spatial extent partly through theta (docs/reference.md, "SPC"). Convention agreed with the
 planner: theta = 0 puts the elbow at the lowest point of the circle, positive theta swings it
 outward / up, away from the body (toward -x for the right arm, +x for the left), radians.
 

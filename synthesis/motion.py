@@ -188,7 +188,7 @@ def _arm_frames(
     key_shoulders = np.repeat(arm_shoulders, counts, axis=0)
 
     # 1. Wrist goal and swivel per frame: non-uniform KB splines through the keys. Unreachable key
-    # targets are pulled back first (REFERENCE.md "Gesture space"), so the splines run through
+    # targets are pulled back first (docs/reference.md, "Gesture space"), so the splines run through
     # reachable keys; IK clamps again per frame where a spline itself overshoots. Wrist xyz and
     # swivel share key times and TCB values: one spline of four columns.
     wrist, _ = ik.clamp_reach(key_shoulders, table[:, _W], reach_fraction, UPPER_ARM_LENGTH,

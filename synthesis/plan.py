@@ -26,7 +26,7 @@ class ArmKey:
     palm: str  # a vocab.PALM_ORIENTATIONS name
     hand_shape: str  # a vocab.HAND_SHAPES name
     # Blend of the finger flexion toward the fist (> 0) or toward the lax hand (< 0), in [-1, 1];
-    # the planner sets 0 when the hand shape is fixed (REFERENCE.md "PWR").
+    # the planner sets 0 when the hand shape is fixed (docs/reference.md, "PWR").
     hand_blend: float = 0.0
     # Kochanek-Bartels parameters of the wrist and swivel splines at this key.
     tension: float = 0.0

@@ -24,7 +24,7 @@ Vec3 = tuple[float, float, float]
 
 @dataclass(frozen=True)
 class SpatialParams:
-    """SPC: sector scaling factors and elbow swivel (REFERENCE.md "SPC")."""
+    """SPC: sector scaling factors and elbow swivel (docs/reference.md, "SPC")."""
 
     expand: Vec3  # (f_h, f_v, f_f) used when spc >= 0
     contract: Vec3  # used when spc < 0
@@ -38,7 +38,7 @@ class SpatialParams:
 
 @dataclass(frozen=True)
 class TimingParams:
-    """TMP: Fitts' law segment durations, holds and speech anchoring (REFERENCE.md "TMP")."""
+    """TMP: Fitts' law segment durations, holds and speech anchoring (docs/reference.md, "TMP")."""
 
     fitts_a: float  # s
     fitts_b: float  # s/bit for average speed
@@ -56,7 +56,7 @@ class TimingParams:
 
 @dataclass(frozen=True)
 class FluidityParams:
-    """FLT: continuity of the wrist spline and the rest/joining threshold (REFERENCE.md "FLT")."""
+    """FLT: continuity of the wrist spline and the rest/joining threshold (docs/reference.md, "FLT")."""
 
     continuity_gain: float  # continuity = gain * flt + offset
     continuity_offset: float

@@ -1,7 +1,7 @@
 """McNeill gesture space: sector centres, SPC scaling, arm mirroring and the swivel formula.
 
 Lexicon positions are in centimetres relative to the solar plexus, written for the right arm
-(REFERENCE.md "Gesture space"). The planner scales them by spc (fixed axes untouched), mirrors them
+(docs/reference.md, "Gesture space"). The planner scales them by spc (fixed axes untouched), mirrors them
 for the left arm, and converts them to metres in the world frame (origin at the pelvis root).
 """
 

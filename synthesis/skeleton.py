@@ -3,7 +3,7 @@
 World frame (everywhere in gesturelab): metres, origin at the pelvis root, y up, the agent faces +z,
 +x is the agent's left (so the right arm lives at negative x). Rest pose: upright torso, arms
 hanging straight down, palms facing the thighs, fingers extended. Offsets use the GRETA engine's
-shoulder positions and arm segment lengths (REFERENCE.md, "Gesture space").
+shoulder positions and arm segment lengths (docs/reference.md, "Gesture space").
 
 Convention (as in BVH): a joint's global rotation is ``R_parent @ R_local`` and its global position
 is ``p_parent + R_parent @ offset``; the root's position is animated separately.

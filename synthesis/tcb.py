@@ -1,7 +1,7 @@
 """Cubic Hermite curves through timed keys: non-uniform Kochanek-Bartels (TCB) and monotone cubics.
 
 The paper interpolates wrist positions with Kochanek-Bartels splines whose tension, continuity and
-bias come from pwr and flt (REFERENCE.md "FLT", "PWR"). Keys sit at their real times, which are
+bias come from pwr and flt (docs/reference.md, "FLT", "PWR"). Keys sit at their real times, which are
 uneven (Fitts' law), so tangents are built from *velocities* of the neighbouring chords, weighted by
 the neighbouring intervals (the non-uniform form; on a uniform grid it reduces to the textbook KB
 formulas, and with t = c = b = 0 to Catmull-Rom). Hand poses and wrist twist use a monotone cubic

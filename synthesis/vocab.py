@@ -1,7 +1,7 @@
 """Shared vocabularies of the gesture model: the words lexicon, markup, planner and motion agree on.
 
 Kept in one place so that a lexicon file, the planner and the motion layer can never disagree on
-what "fist" or "XCC" means. Values follow ``shared/REFERENCE.md``.
+what "fist" or "XCC" means. Values follow ``docs/reference.md``.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ DIMENSION_NAMES: dict[str, str] = {
     "pwr": "power",
     "rep": "repetition",
 }
-# Allowed closed ranges per dimension (REFERENCE.md, "The six dimensions").
+# Allowed closed ranges per dimension (docs/reference.md, "The six dimensions").
 DIMENSION_RANGES: dict[str, tuple[float, float]] = {
     "oac": (0.0, 1.0),
     "spc": (-1.0, 1.0),
@@ -59,7 +59,7 @@ def normalise_sync_point(name: str) -> str:
 
 
 # McNeill gesture-space sector coordinates, cm, right arm, relative to the solar plexus
-# (REFERENCE.md "Gesture space"; engine values). The left arm mirrors x.
+# (docs/reference.md, "Gesture space"; engine values). The left arm mirrors x.
 SECTOR_X: dict[str, float] = {"XEP": -50.0, "XP": -30.0, "XC": -15.0, "XCC": -5.0, "XOppC": 20.0}
 SECTOR_Y: dict[str, float] = {
     "YUpperEP": 60.0, "YUpperP": 40.0, "YUpperC": 20.0, "YCC": 10.0,

@@ -1,4 +1,4 @@
-"""The CONTRACTS.md Python API of the synthesis package, end to end through motion."""
+"""The docs/contracts.md Python API of the synthesis package, end to end through motion."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Every REFERENCE.md formula the planning side implements, against values computed by hand."""
+"""Every docs/reference.md formula the planning side implements, against values computed by hand."""
 
 from __future__ import annotations
 
