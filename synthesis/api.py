@@ -3,6 +3,9 @@
 ``plan_*`` stop at the GesturePlan (what, when, where); ``synthesize_*`` also run the motion layer
 and return an :class:`Animation` whose ``meta`` records the profile, the expressivity in force, the
 agent and the source, so every clip can be traced back to its inputs.
+
+``profile=None`` (the default of every ``plan_*`` and ``synthesize_*``) means the agent file's own
+``profile``, else paper-2005; a profile passed explicitly always wins over the agent's.
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ def default_lexicon() -> Lexicon:
 
 
 def _profile(profile: str | Path | Profile | None, agent: Agent) -> Profile:
+    """The one profile rule: the one passed, else the agent's own, else paper-2005."""
     if isinstance(profile, Profile):
         return profile
     return load_profile(profile or agent.profile or "paper-2005")
@@ -51,7 +55,7 @@ def _expressivity(agent: Agent, *layers: Mapping[str, Any] | None) -> Expressivi
 
 
 def plan_gesture(name: str, expressivity: Mapping[str, float] | None = None,
-                 profile: str | Path | Profile | None = "paper-2005",
+                 profile: str | Path | Profile | None = None,
                  agent: Agent | str | Path | None = None,
                  lexicon: Lexicon | str | Path | None = None) -> GesturePlan:
     """Plan one lexicon gesture with speech-free timing, starting and ending at rest."""
@@ -67,7 +71,7 @@ def plan_gesture(name: str, expressivity: Mapping[str, float] | None = None,
 
 def plan_utterance(path_or_xml: str | Path | Utterance, agent: Agent | str | Path | None = None,
                    expressivity: Mapping[str, float] | None = None,
-                   profile: str | Path | Profile | None = "paper-2005",
+                   profile: str | Path | Profile | None = None,
                    lexicon: Lexicon | str | Path | None = None,
                    conflicts: str = "error", allow_empty: bool = False) -> GesturePlan:
     """Plan the gestures of an APML-like utterance (a file path or an XML string).
@@ -104,7 +108,7 @@ def animate_plan(plan: GesturePlan, profile: Profile | str | Path = "paper-2005"
 
 
 def synthesize_gesture(name: str, expressivity: Mapping[str, float] | None = None,
-                       profile: str | Path | Profile | None = "paper-2005",
+                       profile: str | Path | Profile | None = None,
                        agent: Agent | str | Path | None = None, fps: float = DEFAULT_FPS,
                        lexicon: Lexicon | str | Path | None = None) -> Animation:
     """One gesture from rest to rest (speech-free timing) as an Animation."""
@@ -117,7 +121,7 @@ def synthesize_gesture(name: str, expressivity: Mapping[str, float] | None = Non
 def synthesize_utterance(path_or_xml: str | Path | Utterance,
                          agent: Agent | str | Path | None = None,
                          expressivity: Mapping[str, float] | None = None,
-                         profile: str | Path | Profile | None = "paper-2005",
+                         profile: str | Path | Profile | None = None,
                          fps: float = DEFAULT_FPS,
                          lexicon: Lexicon | str | Path | None = None,
                          conflicts: str = "error", allow_empty: bool = False) -> Animation:

@@ -75,7 +75,7 @@ def _is_utterance(target: str) -> bool:
     return target.lstrip().startswith("<") or target.lower().endswith(".xml")
 
 
-def _synthesise(target: str, agent: str | None, settings: dict[str, float], profile: str,
+def _synthesise(target: str, agent: str | None, settings: dict[str, float], profile: str | None,
                 fps: float, lexicon: str | None, drop: bool, allow_empty: bool = False) -> Any:
     from .api import synthesize_gesture, synthesize_utterance
 
@@ -160,7 +160,7 @@ def synth(target: str, output: str, fmt: str | None, allow_empty: bool, agent: s
             raise click.BadParameter(
                 f"cannot tell the format from {output!r}; use a suffix among "
                 f"{', '.join(FORMATS.values())} or --format", param_hint="-o")
-    anim = _call(_synthesise, target, agent, values, profile or "", fps, lexicon_path,
+    anim = _call(_synthesise, target, agent, values, profile, fps, lexicon_path,
                  drop_conflicts, allow_empty)
     unmatched = list(anim.meta.get("unmatched_tags") or [])
     if unmatched:
@@ -191,7 +191,7 @@ def features(target: str, as_json: bool, agent: str | None, preset: str | None,
 
         anim = _call(read_animation, target)
     else:
-        anim = _call(_synthesise, target, agent, values, profile or "", fps, lexicon_path,
+        anim = _call(_synthesise, target, agent, values, profile, fps, lexicon_path,
                      drop_conflicts)
     feats = _call(compute_features, anim)
     if as_json:

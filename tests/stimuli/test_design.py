@@ -195,3 +195,34 @@ def test_build_with_an_utterance_matching_no_gesture_is_a_design_error(tmp_path:
     res = CliRunner().invoke(stimuli, ["build", str(design), "-o", str(tmp_path / "out2")])
     assert res.exit_code == 2 and "f1:greting match no lexicon gesture" in res.output
     assert "Traceback" not in res.output and not (tmp_path / "out2" / "manifest.json").exists()
+
+
+@pytest.mark.parametrize("profile_line, expected", [("", "paper-2005"), ('profile = "paper-2005"', "paper-2005"),
+                                                    ('profile = "refined"', "refined")])
+def test_the_designs_profile_wins_over_the_agents(tmp_path: Path, profile_line: str, expected: str) -> None:
+    """reserved.toml asks for refined; a design's profile (default paper-2005) is passed explicitly
+    to synthesis, so every clip of the design is made with one profile whatever its agents say."""
+    from stimuli.build import synthesize_clip
+
+    agent = Path(__file__).resolve().parents[2] / "examples" / "agents" / "reserved.toml"
+    d = load_design(write_design(tmp_path / "d.toml", f"""
+        name = "t"
+        seed = 1
+        {profile_line}
+        dimensions = ["spc"]
+        magnitudes = [1.0]
+
+        [[bases]]
+        id = "g"
+        gesture = "beat_down"
+        agent = "{agent}"
+
+        [[bases]]
+        id = "u"
+        utterance = "{agent.parents[1] / 'utterances' / 'greeting.xml'}"
+        agent = "{agent}"
+        """))
+    clips = {c.base: c for c in d.clips()}
+    for base in ("g", "u"):
+        anim = synthesize_clip(d, clips[base])
+        assert anim.meta["profile"] == expected and anim.meta["agent"] == "reserved", base

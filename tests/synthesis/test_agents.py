@@ -37,13 +37,15 @@ def test_agent_factors_reach_the_plan() -> None:
 
 
 def test_left_handed_agent_gestures_with_the_left_arm() -> None:
-    plan = plan_gesture("beat_down", agent=AGENTS / "reserved.toml", profile=None)
+    plan = plan_gesture("beat_down", agent=AGENTS / "reserved.toml")
     assert plan.gestures[0].side == "left"
     assert all(k.gesture_index is None for k in plan.right)
     se = next(k for k in plan.left if k.phase == "stroke_end")
     assert se.wrist[0] > 0  # mirrored to the agent's left (+x)
     assert plan.meta["profile"] == "refined"  # the agent's preferred profile when none is named
-    assert plan_gesture("beat_down", agent=AGENTS / "reserved.toml").meta["profile"] == "paper-2005"
+    assert plan_gesture("beat_down", agent=AGENTS / "reserved.toml", profile=None).meta["profile"] == "refined"
+    assert plan_gesture("beat_down", agent=AGENTS / "reserved.toml",
+                        profile="paper-2005").meta["profile"] == "paper-2005"  # a named profile wins
 
 
 def _write(tmp_path: Path, text: str) -> Path:

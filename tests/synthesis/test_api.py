@@ -122,3 +122,21 @@ def test_lone_gesture_follows_the_oac_filter():
     w = off.joint_positions("r_wrist")
     assert np.abs(w - w[0]).max() < 1e-12  # no movement at all
     assert np.allclose(w[0], full.joint_positions("r_wrist")[0])  # the gesture's own rest pose
+
+
+def test_every_public_function_uses_the_agents_profile_unless_one_is_passed() -> None:
+    """Default profile: the agent's own (reserved.toml says refined), else paper-2005; a named one wins."""
+    from synthesis.api import plan_gesture, plan_utterance
+
+    agent = ROOT / "examples" / "agents" / "reserved.toml"
+    utt = "<utterance><function name='greeting'>hello</function> there</utterance>"
+    calls = {
+        "plan_gesture": lambda **kw: plan_gesture("beat_down", **kw),
+        "synthesize_gesture": lambda **kw: synthesize_gesture("beat_down", fps=10, **kw),
+        "plan_utterance": lambda **kw: plan_utterance(utt, **kw),
+        "synthesize_utterance": lambda **kw: synthesize_utterance(utt, fps=10, **kw),
+    }
+    for name, call in calls.items():
+        assert call(agent=agent).meta["profile"] == "refined", name
+        assert call(agent=agent, profile="paper-2005").meta["profile"] == "paper-2005", name
+        assert call().meta["profile"] == "paper-2005", name  # no agent profile: the default
