@@ -6,11 +6,16 @@ taking the write lock up front makes concurrent writers queue instead. Within on
 queue on a Python lock first: SQLite's own busy handler sleeps in growing steps (up to 100 ms), which
 under load costs far more than the transactions themselves (bench/app.py shows it). Other
 processes on the same file still wait through the busy timeout.
+
+Across processes (``gesturelab serve --workers N`` forks) writers also queue on an ``flock``, which
+needs POSIX ``fcntl``; where it is missing (Windows, where there is no fork either and waitress
+serves one process) only the in-process lock is taken, so several processes on one SQLite file
+need POSIX (or PostgreSQL).
 """
 
 from __future__ import annotations
 
-import fcntl
+import importlib
 import os
 import queue
 import threading
@@ -140,29 +145,42 @@ def init_schema(engine: Engine) -> int:
     return SCHEMA_VERSION
 
 
+def _fcntl() -> Any | None:
+    """POSIX ``fcntl``, imported where it is used so the module also loads where it is missing."""
+    try:
+        return importlib.import_module("fcntl")
+    except ImportError:
+        return None
+
+
 class _WriteLock:
     """Serialises SQLite writers: a thread lock within the process, an flock across processes
-    (`gesturelab serve --workers N` forks), both of which wake the next writer at once."""
+    (`gesturelab serve --workers N` forks), both of which wake the next writer at once.
+
+    Without ``fcntl`` (no POSIX) only the thread lock is taken: writers of this process still
+    queue, other processes fall back on SQLite's busy timeout."""
 
     def __init__(self, url: str) -> None:
         self._thread = threading.Lock()
+        self._flock = _fcntl()
         path = url.split(":///", 1)[1] if ":///" in url else ""
-        self._path = f"{path}.writelock" if path and path != ":memory:" else None
+        self._path = (f"{path}.writelock" if path and path != ":memory:" and self._flock is not None
+                      else None)
         self._fd: int | None = None
         self._pid = 0
 
     def __enter__(self) -> None:
         self._thread.acquire()
-        if self._path is not None:
+        if self._path is not None and self._flock is not None:
             if self._fd is None or self._pid != os.getpid():  # a forked worker opens its own
                 self._fd = os.open(self._path, os.O_RDWR | os.O_CREAT, 0o600)
                 self._pid = os.getpid()
-            fcntl.flock(self._fd, fcntl.LOCK_EX)
+            self._flock.flock(self._fd, self._flock.LOCK_EX)
 
     def __exit__(self, *exc: object) -> None:
         try:
-            if self._fd is not None:
-                fcntl.flock(self._fd, fcntl.LOCK_UN)
+            if self._fd is not None and self._flock is not None:
+                self._flock.flock(self._fd, self._flock.LOCK_UN)
         finally:
             self._thread.release()
 

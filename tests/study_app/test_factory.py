@@ -143,3 +143,52 @@ def test_version_1_database_upgrades_in_place(db_url: str, stimuli_dir: Path, he
     assert r.status_code == 200 and r.get_json()["done"] is False
     app2.extensions["gesturelab"].db.dispose()
     eng.dispose()
+
+
+def test_db_module_imports_and_serialises_writers_without_fcntl(tmp_path: Path,
+                                                                 monkeypatch: pytest.MonkeyPatch) -> None:
+    """Where fcntl is missing (Windows; waitress) study_app.db still imports, and writers of one
+    process still queue on the in-process lock (no flock file is created)."""
+    import importlib
+    import sys
+    import threading
+    import time
+
+    import study_app
+
+    monkeypatch.setitem(sys.modules, "fcntl", None)  # "import fcntl" now raises ImportError
+    monkeypatch.delitem(sys.modules, "study_app.db")
+    monkeypatch.setattr(study_app, "db", study_app.db, raising=False)  # restored after the test
+    fresh = importlib.import_module("study_app.db")
+    assert fresh._fcntl() is None
+    db = fresh.Database(f"sqlite:///{tmp_path / 'w.db'}")
+    try:
+        inside, most = 0, 0
+        guard = threading.Lock()
+
+        def writer() -> None:
+            nonlocal inside, most
+            for _ in range(5):
+                with db._lock:  # the writers' lock itself (SQLite's BEGIN IMMEDIATE would also queue)
+                    with guard:
+                        inside += 1
+                        most = max(most, inside)
+                    time.sleep(0.002)
+                    with guard:
+                        inside -= 1
+
+        threads = [threading.Thread(target=writer) for _ in range(6)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        assert most == 1  # never two writers inside at once
+        assert isinstance(db._lock, fresh._WriteLock)
+        with db.writing() as s:  # a full write session works
+            s.execute(text("CREATE TABLE t (x INTEGER)"))
+            s.execute(text("INSERT INTO t VALUES (1)"))
+        with db.reading() as s:
+            assert s.execute(text("SELECT x FROM t")).scalar() == 1
+        assert not (tmp_path / "w.db.writelock").exists()
+    finally:
+        db.dispose()
