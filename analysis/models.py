@@ -7,12 +7,13 @@ if the correlation is misspecified, and because its coefficients are population-
 cell-means coding of the dimension and centred covariates, ``expit(logit(chance) + b_d)`` is the
 population recognition rate of dimension ``d`` and ``b_d > 0`` tests "above chance".
 
-Secondary model: a Bayesian mixed logistic regression (``BinomialBayesMixedGLM.fit_vb``) with
-participant and base-gesture random intercepts. statsmodels' mixed GLM has no offset argument, so
-the chance level is subtracted from each dimension's coefficient afterwards (``b_d - logit(chance)``),
-which equals an offset whenever chance is the same on all trials of a dimension. Its coefficients
-are conditional on the random effects (the rate of an average participant on an average base),
-so they lie further from chance than the GEE's population-averaged ones.
+Secondary model: a mixed logistic regression with participant and base-gesture random intercepts
+and the same offset, fitted by the Laplace approximation (:mod:`analysis.glmm`: restricted
+likelihood for the random-effect sds, fixed-effect covariance from the full Hessian in fixed and
+random effects, as lme4's ``vcov``). It replaced statsmodels' ``BinomialBayesMixedGLM.fit_vb``,
+whose mean-field posterior sds understated the standard errors by a third (docs/analysis.md).
+Its coefficients are conditional on the random effects (the rate of an average participant on an
+average base), so they lie further from chance than the GEE's population-averaged ones.
 
 Covariates: shown direction (+1/-1), magnitude, position (modified clip shown as A, i.e.
 ``swapped``) and trial index (per 10 trials); each is centred, and left out when it does not vary.
@@ -25,16 +26,13 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-import scipy.sparse as sp
 from scipy.special import expit, logit
 from scipy.stats import norm
-from statsmodels.genmod import bayes_mixed_glm as _bmg
-from statsmodels.genmod.bayes_mixed_glm import BinomialBayesMixedGLM
 from statsmodels.genmod.cov_struct import Exchangeable
 from statsmodels.genmod.families import Binomial
 from statsmodels.genmod.generalized_estimating_equations import GEE
-from statsmodels.tools.sm_exceptions import ConvergenceWarning
 
+from .glmm import LaplaceGLMMResult, fit_laplace_glmm
 from .load import ensure_loaded
 from .recognition import check_chance
 from .scoring import DIMENSIONS, chance_per_trial
@@ -96,7 +94,7 @@ class ModelResult:
 
     table: pd.DataFrame
     gee: object | None
-    mixed: object | None
+    mixed: LaplaceGLMMResult | None
     design: Design
     notes: tuple[str, ...] = ()
 
@@ -108,11 +106,11 @@ class ModelResult:
                       "offset logit(chance): dimension coefficients > 0 mean above chance.",
                       str(self.gee.summary(xname=list(self.design.names)))]
         if self.mixed is not None:
-            parts += ["", "Bayesian mixed logistic regression (variational Bayes), random intercepts for "
-                      "participant and base; no offset (see models.csv for coefficients minus logit(chance)).",
-                      str(self.mixed.summary())]
-            if not getattr(self.mixed, "gesturelab_converged", True):
-                parts.append("warning: the variational fit reported no convergence; prefer the GEE figures.")
+            parts += ["", "Mixed logistic regression, random intercepts for participant and base, offset "
+                      "logit(chance): dimension coefficients > 0 mean above chance for an average participant.",
+                      self.mixed.summary()]
+            if not self.mixed.converged:
+                parts.append("warning: the mixed fit reported no convergence; prefer the GEE figures.")
         return "\n".join(parts)
 
     def rates(self, model: str = "gee") -> pd.DataFrame:
@@ -145,72 +143,18 @@ def fit_gee(design: Design) -> object:
     return model.fit(maxiter=100)
 
 
-class FastGradientBinomialBayesMixedGLM(BinomialBayesMixedGLM):
-    """statsmodels' Bayesian mixed logistic model with the same ELBO and a cheaper gradient.
-
-    statsmodels builds a scaled copy of the sparse random-effects matrix at each of its 20
-    quadrature points on every gradient call. The gradient is linear in the per-point weight
-    vectors, so summing those first and multiplying once gives the same numbers (the tests
-    compare both gradients) at a fraction of the cost; the model, priors, ELBO and optimiser are
-    statsmodels' own.
-    """
-
-    def vb_elbo_grad_base(self, h, tm, tv, fep_mean, vcp_mean, vc_mean, fep_sd, vcp_sd, vc_sd):  # type: ignore[no-untyped-def]
-        u_sum = np.zeros_like(tm)
-        r_sum = np.zeros_like(tm)
-        sqrt_tv = np.sqrt(tv)
-        for weight, node in _bmg.glw:
-            z = self.rng * node
-            u = h(z) * np.exp(-(z**2) / 2) / np.sqrt(2 * np.pi)
-            u_sum += weight * u
-            r_sum += weight * z * u / sqrt_tv
-        if not hasattr(self, "_exog2"):
-            self._exog2 = self.exog**2
-        fep_mean_grad = self.rng * np.dot(u_sum, self.exog) + np.dot(self.endog, self.exog)
-        vc_mean_grad = self.rng * self.exog_vc.transpose().dot(u_sum) + self.exog_vc.transpose().dot(self.endog)
-        fep_sd_grad = self.rng * np.dot(r_sum, self._exog2) * fep_sd
-        vc_sd_grad = self.rng * np.asarray(self.exog_vc2.transpose().dot(r_sum)).ravel() * vc_sd
-        common = self._elbo_grad_common(fep_mean, fep_sd, vcp_mean, vcp_sd, vc_mean, vc_sd)
-        fep_mean_grad = fep_mean_grad + common[0]
-        fep_sd_grad = fep_sd_grad + common[1] + 1 / fep_sd
-        vcp_mean_grad = common[2]
-        vcp_sd_grad = common[3] + 1 / vcp_sd
-        vc_mean_grad = vc_mean_grad + common[4]
-        vc_sd_grad = vc_sd_grad + common[5] + 1 / vc_sd
-        return (np.concatenate((fep_mean_grad, vcp_mean_grad, vc_mean_grad)),
-                np.concatenate((fep_sd_grad, vcp_sd_grad, vc_sd_grad)))
-
-
-def mixed_model(design: Design, fast: bool = True) -> BinomialBayesMixedGLM:
-    """The (unfitted) mixed model of a design: participant and, if several, base random intercepts."""
-    n = len(design.y)
-    n_p, n_b = int(design.participants.max()) + 1, int(design.bases.max()) + 1
-    rows = np.arange(n)
-    zp = sp.csr_matrix((np.ones(n), (rows, design.participants)), shape=(n, n_p))
-    blocks, ident, vc_names = [zp], [np.zeros(n_p, dtype=int)], ["participant"]
-    if n_b > 1:
-        blocks.append(sp.csr_matrix((np.ones(n), (rows, design.bases)), shape=(n, n_b)))
-        ident.append(np.ones(n_b, dtype=int))
+def fit_mixed(design: Design, restricted: bool = True) -> LaplaceGLMMResult:
+    """Mixed logistic fit (Laplace): participant and, if several, base random intercepts."""
+    groups, vc_names = [design.participants], ["participant"]
+    if design.bases.max() > 0:
+        groups.append(design.bases)
         vc_names.append("base")
-    cls = FastGradientBinomialBayesMixedGLM if fast else BinomialBayesMixedGLM
-    return cls(design.y, design.X, sp.hstack(blocks).tocsr(), np.concatenate(ident),
-               vcp_p=1.0, fe_p=3.0, fep_names=list(design.names), vc_names=vc_names)
-
-
-def fit_mixed(design: Design) -> object:
-    """Variational-Bayes mixed logistic fit with participant and base random intercepts."""
-    model = mixed_model(design)
-    # L-BFGS-B: statsmodels' default BFGS keeps a dense inverse Hessian over all random effects
-    # and is several times slower here; the fixed rng makes the start (and the fit) reproducible.
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", ConvergenceWarning)
-        res = model.fit_vb(fit_method="L-BFGS-B", rng=0)
-    res.gesturelab_converged = not any(issubclass(w.category, ConvergenceWarning) for w in caught)
-    return res
+    return fit_laplace_glmm(design.y, design.X, groups, names=design.names, vc_names=vc_names,
+                            offset=design.offset, restricted=restricted)
 
 
 def fit_models(df: pd.DataFrame, chance: float | None = None, *, mixed: bool = True) -> ModelResult:
-    """Fit the GEE (and, unless ``mixed=False``, the Bayesian mixed model) and tabulate both."""
+    """Fit the GEE (and, unless ``mixed=False``, the mixed model) and tabulate both."""
     design = build_design(df, chance)
     rows: list[dict[str, object]] = []
     notes: list[str] = []
@@ -234,15 +178,12 @@ def fit_models(df: pd.DataFrame, chance: float | None = None, *, mixed: bool = T
             except Exception as exc:
                 notes.append(f"mixed model not fitted: {exc}")
     if mres is not None:
-        est = np.asarray(mres.fe_mean, dtype=float).copy()
-        for j, d in enumerate(design.dims):
-            est[j] -= logit(design.dim_chance[d])
-        rows += _rows("mixed", design, est, np.asarray(mres.fe_sd, dtype=float))
-        for k, vname in enumerate(mres.model.vc_names):
-            m, s = float(mres.vcp_mean[k]), float(mres.vcp_sd[k])
-            rows.append({"model": "mixed", "term": f"sd({vname})", "estimate": float(np.exp(m)),
+        rows += _rows("mixed", design, np.asarray(mres.params), np.asarray(mres.bse))
+        for vname, sd in zip(mres.vc_names, mres.sd, strict=True):
+            # no interval: a Wald interval of an sd is poor (and undefined at 0); see docs/analysis.md
+            rows.append({"model": "mixed", "term": f"sd({vname})", "estimate": float(sd),
                          "std_error": np.nan, "z": np.nan, "p_value": np.nan, "p_above_chance": np.nan,
-                         "ci_low": float(np.exp(m - 1.959964 * s)), "ci_high": float(np.exp(m + 1.959964 * s)),
+                         "ci_low": np.nan, "ci_high": np.nan,
                          "rate": np.nan, "rate_low": np.nan, "rate_high": np.nan})
     table = pd.DataFrame(rows, columns=list(MODEL_COLUMNS))
     return ModelResult(table=table, gee=gee, mixed=mres, design=design, notes=tuple(notes))

@@ -57,7 +57,7 @@ def test_offset_makes_coefficients_test_above_chance(fitted):
     assert (t.loc[[f"dimension[{d}]" for d in TRUTH], "p_above_chance"] < 1e-3).all()
     assert "direction" in t.index and "trial_index_per10" in t.index
     text = fitted.summary()
-    assert "GEE Regression Results" in text and "Binomial Mixed GLM Results" in text
+    assert "GEE Regression Results" in text and "Mixed logistic regression, Laplace approximation" in text
 
 
 def test_a_dimension_at_chance_is_not_above_chance():
@@ -137,20 +137,6 @@ def test_fleiss_kappa_is_high_for_a_well_recognised_simulation():
                                        direction_error=1 / 12, seed=2, bases=("b",), magnitudes=(1.0,)))
     assert abs(low["kappa_answer"]) < 0.1
     assert isinstance(pd.Series(high).to_dict(), dict)
-
-
-def test_fast_mixed_gradient_equals_statsmodels_gradient(simulated):
-    from analysis.models import build_design, mixed_model
-
-    design = build_design(simulated)
-    fast, reference = mixed_model(design, fast=True), mixed_model(design, fast=False)
-    rng = np.random.default_rng(3)
-    k = fast.k_fep + fast.k_vcp + fast.k_vc
-    for _ in range(3):
-        mean, sd = rng.normal(0, 0.5, k), np.exp(rng.normal(-1, 0.5, k))
-        assert fast.vb_elbo(mean, sd) == reference.vb_elbo(mean, sd)
-        for ours, theirs in zip(fast.vb_elbo_grad(mean, sd), reference.vb_elbo_grad(mean, sd), strict=True):
-            np.testing.assert_allclose(ours, theirs, rtol=1e-10, atol=1e-9)
 
 
 def test_side_streaks_count_runs_of_the_same_side_judged_more():
