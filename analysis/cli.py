@@ -66,7 +66,7 @@ def build_analyze_command(url_loader: Callable[[str], pd.DataFrame] | None = Non
                   help="Participant-cluster bootstrap rounds (0 = none).")
     @click.option("--seed", default=0, show_default=True, type=int, help="Bootstrap seed.")
     @click.option("--mixed/--no-mixed", default=None,
-                  help="Fit the Bayesian mixed model (default: only up to 10000 test trials).")
+                  help="Fit the mixed model (default: only up to 10000 test trials).")
     def run(source: str, out_dir: Path, config: Path | None, chance: float | None, bootstrap: int,
             seed: int, mixed: bool | None) -> None:
         """Analyse SOURCE (an export CSV, or a study database URL) into the report folder OUT.

@@ -45,8 +45,8 @@ from .strategies import StrategyAudit, audit_strategies
 
 TEMPLATES = Path(__file__).with_name("templates")
 MIXED_AUTO_MAX_TRIALS = 10000
-"""``mixed=None`` fits the Bayesian mixed model only up to this many test trials (it takes ~17 s
-at 30 000 trials here, most of the report's time); the GEE is always fitted."""
+"""``mixed=None`` fits the mixed model only up to this many test trials (its Laplace fit takes
+~7 s at 30 000 trials here, more than the rest of the report); the GEE is always fitted."""
 
 
 class AnalysisError(ValueError):
@@ -320,8 +320,9 @@ class AnalysisResult:
         b += [("h2", "Models"),
               ("p", "GEE logistic regression with participant clusters (exchangeable), offset logit(chance): "
                     "a dimension's coefficient > 0 means above chance; p_above_chance is one-sided. "
-                    "Mixed: variational-Bayes logistic model with participant and base random intercepts "
-                    "(coefficients shown minus logit(chance))."),
+                    "Mixed: logistic model with participant and base random intercepts and the same offset, "
+                    "fitted by the Laplace approximation (standard errors from the fixed and random effects' "
+                    "joint curvature); its rates are those of an average participant."),
               ("table", self.models.table), ("pre", self.models.summary())]
         if self.models.mixed is None:
             b.insert(-2, ("p", f"Mixed model not fitted ({len(self.models.design.y)} test trials; fitted by default "
@@ -471,7 +472,7 @@ def analyze(
     """Run the whole analysis of an export (CSV path or DataFrame); write the report if ``out_dir``.
 
     ``rules`` beat the ``[exclusions]`` of ``config``; ``config`` is also hashed into the report.
-    ``chance`` overrides the strict chance (1 / n_options). ``mixed``: fit the Bayesian mixed
+    ``chance`` overrides the strict chance (1 / n_options). ``mixed``: fit the mixed
     model (None = only up to MIXED_AUTO_MAX_TRIALS test trials).
     """
     chance = check_chance(chance)

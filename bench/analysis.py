@@ -3,7 +3,7 @@
 Prints seconds per stage (target: under 20 s in total, 2000 bootstrap rounds included) and
 ratios against baselines measured in the same run: a plain ``pandas.read_csv`` for the validating
 loader, and a loop-over-rounds pandas bootstrap (timed on 50 rounds, scaled to 2000) for the
-vectorised participant-cluster bootstrap. ``--mixed`` also times the Bayesian mixed model, which
+vectorised participant-cluster bootstrap. ``--mixed`` also times the mixed model (Laplace), which
 the report fits by default only up to 10 000 test trials.
 
     .venv/bin/python bench/analysis.py [--participants 200] [--trials 150] [--mixed]
@@ -50,7 +50,7 @@ def main() -> None:
     ap.add_argument("--participants", type=int, default=200)
     ap.add_argument("--trials", type=int, default=150)
     ap.add_argument("--bootstrap", type=int, default=2000)
-    ap.add_argument("--mixed", action="store_true", help="also time the Bayesian mixed model")
+    ap.add_argument("--mixed", action="store_true", help="also time the mixed model")
     args = ap.parse_args()
 
     t = time.perf_counter()
@@ -92,7 +92,7 @@ def main() -> None:
             design = build_design(result.data)
             t = time.perf_counter()
             fit_mixed(design)
-            print(f"  Bayesian mixed model alone {time.perf_counter() - t:7.3f} s")
+            print(f"  mixed model alone {time.perf_counter() - t:7.3f} s")
 
 
 if __name__ == "__main__":
