@@ -26,9 +26,9 @@ def test_mixed_95_percent_intervals_cover_the_truth_95_percent_of_the_time():
     Replications are independent, so each coefficient's count of covering intervals is exactly
     Binomial(600, c). The band accepts every true coverage c in [93 %, 97 %]: from the 0.05 %
     quantile of Binomial(600, 0.93) to the 99.95 % one of Binomial(600, 0.97), i.e. observed
-    coverage about 89.8-99.2 %; a false alarm has probability below 0.1 % per coefficient. The old
-    variational SEs (a third too small) covered about 80 %; bench/mixed_coverage.py runs the full
-    design.
+    coverage about 89.3-99.0 %; a false alarm has probability below 0.1 % per coefficient. SEs that
+    ignore the random effects' uncertainty (the inverse of the fixed-effect block of the Hessian
+    alone) cover 79 % here and fail; bench/mixed_coverage.py runs the full design.
     """
     sim = simulate_responses(n_participants=30, n_test_trials=24, probabilities=TRUTH, participant_sd=SD,
                              n_catch=0, n_attention=0, n_practice=0, seed=5, bases=("b",), magnitudes=(1.0,))
