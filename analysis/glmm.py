@@ -175,16 +175,16 @@ def fit_laplace_glmm(y: np.ndarray, X: np.ndarray, groups: Sequence[np.ndarray],
                     restricted)
     k = len(groups)
     if k == 1:
-        res = minimize_scalar(lambda t: prob.objective(np.array([t])), bounds=(0.0, max_sd),
+        one = minimize_scalar(lambda t: prob.objective(np.array([t])), bounds=(0.0, max_sd),
                               method="bounded", options={"xatol": 1e-5})
-        theta, ok = np.array([float(res.x)]), bool(res.success)
+        theta, ok = np.array([float(one.x)]), bool(one.success)
         # the bounded search never evaluates the boundary itself: compare with no variation at all
         if prob.objective(np.zeros(1)) < prob.objective(theta):
             theta = np.zeros(1)
     else:
-        res = minimize(prob.objective, np.full(k, 0.5), method="Nelder-Mead", bounds=[(0.0, max_sd)] * k,
+        many = minimize(prob.objective, np.full(k, 0.5), method="Nelder-Mead", bounds=[(0.0, max_sd)] * k,
                        options={"xatol": 1e-4, "fatol": 1e-8, "maxiter": 400 * k})
-        theta, ok = np.maximum(np.asarray(res.x, dtype=float), 0.0), bool(res.success)
+        theta, ok = np.maximum(np.asarray(many.x, dtype=float), 0.0), bool(many.success)
     final = prob.objective(theta)
     _, H = prob.mode(theta)
     cov = np.linalg.inv(H)[: prob.p, : prob.p]
