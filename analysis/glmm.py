@@ -183,7 +183,7 @@ def fit_laplace_glmm(y: np.ndarray, X: np.ndarray, groups: Sequence[np.ndarray],
             theta = np.zeros(1)
     else:
         many = minimize(prob.objective, np.full(k, 0.5), method="Nelder-Mead", bounds=[(0.0, max_sd)] * k,
-                       options={"xatol": 1e-4, "fatol": 1e-8, "maxiter": 400 * k})
+                        options={"xatol": 1e-4, "fatol": 1e-8, "maxiter": 400 * k})
         theta, ok = np.maximum(np.asarray(many.x, dtype=float), 0.0), bool(many.success)
     final = prob.objective(theta)
     _, H = prob.mode(theta)
