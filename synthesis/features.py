@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.signal import butter, filtfilt, find_peaks
@@ -270,6 +271,25 @@ def count_runs(mask: np.ndarray) -> int:
 # ----------------------------------------------------------------------------- features
 
 
+@dataclass(frozen=True)
+class _ArmMotion:
+    """One arm's measured motion, from which compute_features derives the per-clip features."""
+
+    path: np.ndarray
+    speed: np.ndarray
+    accel: np.ndarray
+    length: float
+    moves: bool
+    interval: tuple[int, int] | None
+    ldlj: float
+    sparc: float
+    peaks: np.ndarray
+    corners: np.ndarray
+    away: np.ndarray
+    closure_used: np.ndarray
+    span: float
+
+
 def compute_features(anim: Animation, filter_hz: float | None = None) -> dict[str, float]:
     """All objective motion features of ``anim`` (names and meanings in FEATURE_DESCRIPTIONS).
 
@@ -284,7 +304,7 @@ def compute_features(anim: Animation, filter_hz: float | None = None) -> dict[st
     fps = anim.fps
     n = anim.n_frames
     f: dict[str, float] = {"clip_duration_s": float(anim.duration)}
-    per: dict[str, dict[str, object]] = {}
+    per: dict[str, _ArmMotion] = {}
     midline = anim.joint_positions("pelvis")[:, 0] if n else np.zeros(0)
     for arm in ARMS:
         s = _PREFIX[arm]
@@ -306,66 +326,66 @@ def compute_features(anim: Animation, filter_hz: float | None = None) -> dict[st
         closure = anim.hand_closure(arm) if n else np.zeros(0)
         use = away if away.any() else np.ones(n, dtype=bool)
         elbow_x = anim.joint_positions(f"{s}_elbow")[:, 0] if n else np.zeros(0)
-        per[arm] = {
-            "path": path, "speed": speed, "accel": np.linalg.norm(a, axis=1), "length": length,
-            "moves": moves, "interval": interval, "ldlj": arm_ldlj, "sparc": arm_sparc,
-            "peaks": stroke_peaks(speed) if moves else np.zeros(0, dtype=int),
-            "corners": corner_angles(path, speed) if moves else np.zeros(0),
-            "away": away, "closure_used": closure[use] if n else np.zeros(0),
-            "span": float(np.mean(np.abs(elbow_x[use] - midline[use]))) if n else 0.0,
-        }
-    moving = [arm for arm in ARMS if per[arm]["moves"]]
+        per[arm] = _ArmMotion(
+            path=path, speed=speed, accel=np.linalg.norm(a, axis=1), length=length,
+            moves=moves, interval=interval, ldlj=arm_ldlj, sparc=arm_sparc,
+            peaks=stroke_peaks(speed) if moves else np.zeros(0, dtype=int),
+            corners=corner_angles(path, speed) if moves else np.zeros(0),
+            away=away, closure_used=closure[use] if n else np.zeros(0),
+            span=float(np.mean(np.abs(elbow_x[use] - midline[use]))) if n else 0.0,
+        )
+    moving = [arm for arm in ARMS if per[arm].moves]
 
-    intervals = [per[arm]["interval"] for arm in moving if per[arm]["interval"] is not None]
+    intervals = [iv for arm in moving if (iv := per[arm].interval) is not None]
     if intervals:
-        first = min(iv[0] for iv in intervals)  # type: ignore[index]
-        last = max(iv[1] for iv in intervals)  # type: ignore[index]
+        first = min(iv[0] for iv in intervals)
+        last = max(iv[1] for iv in intervals)
         f["duration_s"] = (last - first) / fps
     else:
         f["duration_s"] = 0.0
     # Both wrists' paths, as specified: a resting wrist adds one point (the hull's apex), which
     # also keeps the volume non-zero when the moving wrist's path is planar.
-    pts = np.concatenate([per[arm]["path"] for arm in ARMS]) if moving else np.zeros((0, 3))
+    pts = np.concatenate([per[arm].path for arm in ARMS]) if moving else np.zeros((0, 3))
     f["wrist_volume_m3"] = hull_volume(pts)
     f["wrist_bbox_volume_m3"] = bbox_volume(pts)
     shoulders = [anim.joint_positions(f"{_PREFIX[arm]}_shoulder") for arm in ARMS]
     f["gesture_space_m3"] = hull_volume(np.concatenate([pts, *shoulders])) if moving else 0.0
-    f["wrist_path_length_m"] = float(sum(per[arm]["length"] for arm in ARMS))
-    speeds = [per[arm]["speed"] for arm in ARMS]
+    f["wrist_path_length_m"] = float(sum(per[arm].length for arm in ARMS))
+    speeds = [per[arm].speed for arm in ARMS]
     f["peak_wrist_speed_ms"] = float(max((s.max() for s in speeds if s.size), default=0.0))
     fast = np.concatenate([s[s > MOVING_SPEED] for s in speeds]) if n else np.zeros(0)
     f["mean_wrist_speed_ms"] = float(fast.mean()) if fast.size else 0.0
     f["peak_wrist_accel_ms2"] = float(
-        max((per[arm]["accel"].max() for arm in ARMS if n), default=0.0)
+        max((per[arm].accel.max() for arm in ARMS if n), default=0.0)
     )
-    f["ldlj"] = float(np.mean([per[arm]["ldlj"] for arm in moving])) if moving else 0.0
-    f["sparc"] = float(np.mean([per[arm]["sparc"] for arm in moving])) if moving else 0.0
-    corners = np.concatenate([per[arm]["corners"] for arm in ARMS])
+    f["ldlj"] = float(np.mean([per[arm].ldlj for arm in moving])) if moving else 0.0
+    f["sparc"] = float(np.mean([per[arm].sparc for arm in moving])) if moving else 0.0
+    corners = np.concatenate([per[arm].corners for arm in ARMS])
     f["mean_corner_angle_deg"] = float(corners.mean()) if corners.size else 0.0
-    f["n_strokes"] = float(max(len(per[arm]["peaks"]) for arm in ARMS))
-    either_away = np.logical_or(per["right"]["away"], per["left"]["away"])
+    f["n_strokes"] = float(max(len(per[arm].peaks) for arm in ARMS))
+    either_away = np.logical_or(per["right"].away, per["left"].away)
     f["n_gestures"] = float(count_runs(either_away))
     f["quantity_of_motion"] = _quantity_of_motion(anim, filter_hz)
-    closures = [per[arm]["closure_used"] for arm in ARMS]
-    used_any = [c for arm, c in zip(ARMS, closures, strict=True) if per[arm]["away"].any()]
+    closures = [per[arm].closure_used for arm in ARMS]
+    used_any = [c for arm, c in zip(ARMS, closures, strict=True) if per[arm].away.any()]
     pool = np.concatenate(used_any or closures) if n else np.zeros(0)
     f["mean_hand_closure"] = float(pool.mean()) if pool.size else 0.0
     f["max_hand_closure"] = float(pool.max()) if pool.size else 0.0
-    spans = [per[arm]["span"] for arm in ARMS if per[arm]["away"].any()] or [
-        per[arm]["span"] for arm in ARMS
+    spans = [per[arm].span for arm in ARMS if per[arm].away.any()] or [
+        per[arm].span for arm in ARMS
     ]
     f["elbow_span_m"] = float(np.mean(spans))
     for arm in ARMS:
         p = per[arm]
-        f[f"wrist_volume_m3_{arm}"] = hull_volume(p["path"]) if p["moves"] else 0.0
-        f[f"wrist_path_length_m_{arm}"] = float(p["length"])
-        f[f"peak_wrist_speed_ms_{arm}"] = float(p["speed"].max()) if n else 0.0
-        f[f"ldlj_{arm}"] = float(p["ldlj"])
-        f[f"sparc_{arm}"] = float(p["sparc"])
-        f[f"n_strokes_{arm}"] = float(len(p["peaks"]))
-        cu = p["closure_used"]
+        f[f"wrist_volume_m3_{arm}"] = hull_volume(p.path) if p.moves else 0.0
+        f[f"wrist_path_length_m_{arm}"] = float(p.length)
+        f[f"peak_wrist_speed_ms_{arm}"] = float(p.speed.max()) if n else 0.0
+        f[f"ldlj_{arm}"] = float(p.ldlj)
+        f[f"sparc_{arm}"] = float(p.sparc)
+        f[f"n_strokes_{arm}"] = float(len(p.peaks))
+        cu = p.closure_used
         f[f"hand_closure_{arm}"] = float(cu.mean()) if cu.size else 0.0
-        f[f"elbow_span_m_{arm}"] = float(p["span"])
+        f[f"elbow_span_m_{arm}"] = float(p.span)
     return f
 
 

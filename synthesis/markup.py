@@ -143,6 +143,7 @@ class _Builder:
         self.tokens: list[tuple[str, int]] = []  # text, line
         self.punct: list[str] = []  # non-word text after each token
         self.pauses: list[float] = []
+        self.pauses_before = 0.0  # <pause/> before the first word, s
         self.timings: list[tuple[float, float] | None] = []
         self.closed: list[tuple[_Open, int]] = []  # element, last word index (exclusive)
         self.root_seen = False
@@ -190,7 +191,7 @@ class _Builder:
         if self.tokens:
             self.pauses[-1] += d
         else:
-            self.pauses_before = getattr(self, "pauses_before", 0.0) + d
+            self.pauses_before += d
 
     def end(self, tag: str) -> None:
         o = self.stack.pop()
@@ -296,7 +297,7 @@ def _assemble(b: _Builder) -> Utterance:
                 raise SynthesisInputError(
                     f"word {b.tokens[i][0]!r} starts at {times[i][0]:g} s, before the previous "
                     f"word ends ({times[i - 1][1]:g} s)", b.source, b.tokens[i][1])
-        if any(p > 0 for p in b.pauses) or getattr(b, "pauses_before", 0.0):
+        if any(p > 0 for p in b.pauses) or b.pauses_before:
             raise SynthesisInputError("<pause/> is only allowed when words carry no timings",
                                       b.source, root.line)
     else:
@@ -306,7 +307,7 @@ def _assemble(b: _Builder) -> Utterance:
         if start < 0 or not 0.05 <= syl <= 1.0:
             raise SynthesisInputError("utterance start must be >= 0 and syllable_duration in "
                                       "[0.05, 1.0] s", b.source, root.line)
-        start += getattr(b, "pauses_before", 0.0)
+        start += b.pauses_before
         est = estimate_timings([t for t, _ in b.tokens], b.punct, emphasised, start, syl, b.pauses)
         times = [(t.start, t.end) for t in est]
     words = tuple(Word(i, t, s, e, ln)

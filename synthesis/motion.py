@@ -261,11 +261,11 @@ def _animate(plan: GesturePlan, fps: float, reach_fraction: float, gestures: Any
     for side in ("right", "left"):
         i_s, i_e, i_w = layout.arm[side]
         if side in frames:
-            sh, el, wr, f = frames[side]
+            sh, el, wr, finger_angles = frames[side]
             rot[:, i_s] = sh
             rot[:, i_e] = el
             rot[:, i_w] = wr
-            fingers.append(f)
+            fingers.append(finger_angles)
         else:  # an arm without keys stays at rest with a relaxed hand
             rot[:, [i_s, i_e, i_w]] = np.eye(3)
             fingers.append(np.broadcast_to(hands.SHAPES["relaxed"], (n, 15)))

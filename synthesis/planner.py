@@ -331,6 +331,7 @@ class Planner:
         done: list[Instance] = []
         for inst in sorted(instances, key=lambda i: (i.anchor, i.tag.line if i.tag else 0)):
             g = inst.gesture
+            options: list[tuple[tuple[str, ...], dict[str, str]]]
             if g.two_handed:
                 options = [((dominant, other), {dominant: "main", other: "second"})]
             else:
@@ -346,8 +347,8 @@ class Planner:
             if not placed:
                 arms, roles = options[0]
                 self.prepare(inst, arms, roles)
-                prev = next(last[a] for a in arms if last[a] is not None
-                            and not self.fits_after(last[a], inst, a))  # type: ignore[arg-type]
+                prev = next(p for a in arms if (p := last[a]) is not None
+                            and not self.fits_after(p, inst, a))
                 msg = (f"impossible timing: the stroke of {inst.label} at {inst.anchor:.2f} s "
                        f"cannot be reached after the stroke of {prev.label} ending at "
                        f"{prev.stroke_ends[-1]:.2f} s on either arm (the strokes overlap)")
@@ -474,10 +475,10 @@ class Planner:
             prev = mine[n - 1][1] if n > 0 else None
             t_ready, t_ss = inst.t_ready, inst.t_ss
             if prev is None:
-                d = self.prep_from(inst, arm, self.rest[arm])
-                t0 = t_ready - sum(d)
+                prep_d = self.prep_from(inst, arm, self.rest[arm])
+                t0 = t_ready - sum(prep_d)
                 add(self._rest_key(t0, arm, e, "preparation", gi))
-                self._lay_prep(inst, arm, gi, t_ready, d, add)
+                self._lay_prep(inst, arm, gi, t_ready, prep_d, add)
                 phases[gi]["start"] = min(phases[gi].get("start", t0), t0)
             else:
                 pgi = mine[n - 1][0]
@@ -500,7 +501,8 @@ class Planner:
             phases[gi].update(stroke_start=t_ss, stroke=inst.anchor)
             # repetitions (stroke expansion)
             r = repetition_retraction(e.pwr, self.p)
-            back = tuple(s + r * (a - s) for s, a in zip(se.wrist, ss.wrist, strict=True))
+            (sx, sy, sz), (ax, ay, az) = se.wrist, ss.wrist
+            back = (sx + r * (ax - sx), sy + r * (ay - sy), sz + r * (az - sz))
             for t_a, t_b in zip(inst.stroke_ends, inst.stroke_ends[1:], strict=False):
                 dt = t_b - t_a
                 add(self._key(t_a + self.p.power.repeat_hold_fraction * dt, se.wrist, se,
@@ -517,12 +519,12 @@ class Planner:
                 add(self._key(relax, se.wrist, se, "post_stroke_hold", e, gi, arm))
             phases[gi]["relax"] = max(phases[gi].get("relax", relax), relax)
             if nxt is None:
-                d = self.retract_to(inst, arm, self.rest[arm])
+                retr_d = self.retract_to(inst, arm, self.rest[arm])
                 t = relax
-                for k, dd in zip(self.retr_keys(inst, arm), d, strict=False):
+                for k, dd in zip(self.retr_keys(inst, arm), retr_d, strict=False):
                     t += dd
                     add(self._key(t, k.wrist, k, "retraction", e, gi, arm))
-                t += d[-1]
+                t += retr_d[-1]
                 add(self._rest_key(t, arm, e, "rest", gi))
                 phases[gi]["end"] = max(phases[gi].get("end", t), t)
                 end = t

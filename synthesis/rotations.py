@@ -35,7 +35,8 @@ def euler_from_matrix(m: np.ndarray, seq: str) -> np.ndarray:
     flat, lead = _flat(m, (3, 3))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
-        ang = Rotation.from_matrix(flat).as_euler(seq)
+        # scipy-stubs accept only a literal sequence name; seq is checked by scipy at run time
+        ang = Rotation.from_matrix(flat).as_euler(seq)  # type: ignore[call-overload]
     return ang.reshape((*lead, 3))
 
 

@@ -153,8 +153,8 @@ def bap_angles(anim: Animation) -> dict[int, np.ndarray]:
         r = mirror_rotation(local[name]) if mirrored else local[name]
         ang = euler_from_matrix(b.T @ r @ b, SEQ)
         for k in range(3):
-            if ids[k] is not None:
-                out[int(ids[k])] = spec.signs[k] * ang[:, k]
+            if (bap_id := ids[k]) is not None:
+                out[bap_id] = spec.signs[k] * ang[:, k]
     return out
 
 
@@ -207,8 +207,8 @@ class BapFile:
         for name, spec, ids, mirrored, b in _targets(skel):
             e = np.zeros((n, 3))
             for k in range(3):
-                if ids[k] is not None and ids[k] in ang:
-                    e[:, k] = spec.signs[k] * ang[int(ids[k])]
+                if (bap_id := ids[k]) is not None and bap_id in ang:
+                    e[:, k] = spec.signs[k] * ang[bap_id]
             r = b @ matrix_from_euler(e, SEQ) @ b.T
             rot[:, skel.index[name]] = mirror_rotation(r) if mirrored else r
         return Animation(rotations=rot, root_positions=np.zeros((n, 3)), fps=self.fps,
