@@ -89,16 +89,16 @@ def synthesize_clip(design: Design, spec: ClipSpec) -> Animation:
     if base.kind == "gesture":
         # synthesize_gesture treats a lone gesture as one act of full activation, so the oac
         # filter (activation > 1 - oac) already gives the rest pose held at oac = 0.
-        return synthesis.synthesize_gesture(  # type: ignore[attr-defined]
+        return synthesis.synthesize_gesture(
             base.source, expressivity=spec.values(), profile=design.profile, agent=base.agent,
             fps=fps)
-    return synthesis.synthesize_utterance(  # type: ignore[attr-defined]
+    return synthesis.synthesize_utterance(
         base.source, agent=base.agent, expressivity=spec.values(), profile=design.profile, fps=fps)
 
 
 def clip_features(anim: Animation) -> dict[str, float]:
     """Objective motion features (synthesis.features), rounded for a readable manifest."""
-    from synthesis.features import compute_features  # type: ignore[import-not-found]
+    from synthesis.features import compute_features
 
     out = {}
     for k, v in compute_features(anim).items():
@@ -347,15 +347,16 @@ def _manifest(design: Design, clips: dict[ClipSpec, dict[str, Any]], pairs: list
                 "a": p.a.values()[p.dimension], "b": p.b.values()[p.dimension]},
             "feature_differences": {k: round(fb[k] - fa[k], 6) for k in fa if k in fb},
         })
-    c = design.checks
+    checks = design.checks
     return {
         "design": design.name, "design_file": design.path, "description": design.description,
         "created": datetime.now(UTC).isoformat(timespec="seconds"),
         "software": {"gesturelab": _version(), "stimuli": STIMULI_VERSION},
         "profile": design.profile, "scheme": design.scheme, "seed": design.seed,
-        "checks_config": {"margin": c.margin, "tolerance": c.tolerance,
-                          "tolerances": dict(c.tolerances), "exempt_others": list(c.exempt_others),
-                          "allow": {d: list(f) for d, f in c.allow}},
+        "checks_config": {"margin": checks.margin, "tolerance": checks.tolerance,
+                          "tolerances": dict(checks.tolerances),
+                          "exempt_others": list(checks.exempt_others),
+                          "allow": {d: list(f) for d, f in checks.allow}},
         "clips": records, "pairs": pair_records,
         # pairs not listed because they would repeat another pair's clips (Design.reconciled)
         "reconciled": [{"kept": k, "dropped": d} for k, d in design.reconciled()],

@@ -10,7 +10,7 @@ from __future__ import annotations
 import random
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, overload
 
 from synthesis.errors import SynthesisInputError, TomlLines, load_toml
 from synthesis.vocab import DIMENSION_DEFAULTS, DIMENSION_RANGES, DIMENSIONS
@@ -202,7 +202,7 @@ class Design:
         `counterbalance` lists every pair reversed; the study app chooses the order a pair is
         shown in, per participant, so one pair is kept (docs/design-format.md, "Pairs").
         """
-        return [x for b in self.bases for x in self._test_pairs(b, dropped=True)]  # type: ignore[misc]
+        return [x for b in self.bases for x in self._test_pairs(b, dropped=True)]
 
     def warnings(self) -> list[str]:
         """Problems that do not stop a build but that a reviewer would object to."""
@@ -221,7 +221,14 @@ class Design:
                        "does per participant: the reversed copies are dropped")
         return out
 
-    def _test_pairs(self, base: Base, dropped: bool = False) -> list[Any]:
+    @overload
+    def _test_pairs(self, base: Base, dropped: Literal[False] = False) -> list[PairSpec]: ...
+    @overload
+    def _test_pairs(self, base: Base, dropped: Literal[True]) -> list[tuple[str, str]]: ...
+
+    def _test_pairs(
+        self, base: Base, dropped: bool = False
+    ) -> list[PairSpec] | list[tuple[str, str]]:
         """The base's test pairs, one per dimension, magnitude and pair of clips (see `reconciled`);
         with `dropped`, the (kept id, dropped id) list instead."""
         out: list[PairSpec] = []
@@ -367,7 +374,7 @@ def _parse(data: dict[str, Any], lines: TomlLines, path: Path) -> Design:
                        dim)
         allow.append((dim, tuple(feats)))
     checks = CheckSettings(None if margin is None else float(margin), float(tol),
-                           tuple((str(k), float(v)) for k, v in tols.items()), exempt,
+                           tuple((str(k), float(v)) for k, v in tols.items()), tuple(exempt),
                            tuple(allow))
 
     overrides = []
@@ -468,7 +475,7 @@ def _base(raw: Any, i: int, path: Path, fail: Any, unknown: Any) -> Base:
         if not isinstance(source, str):
             raise fail("gesture must be a lexeme name (string)", "bases", i, "gesture")
         try:
-            from synthesis import load_lexicon  # type: ignore[attr-defined]
+            from synthesis import load_lexicon
 
             names = set(load_lexicon().names())
         except ImportError:

@@ -34,7 +34,7 @@ def speak(word: str, wpm: int = 190) -> np.ndarray:
         return np.frombuffer(w.readframes(w.getnframes()), dtype="<i2")
 
 
-def speech_track(words: Sequence[Sequence[object]], duration_s: float,
+def speech_track(words: Sequence[Sequence[str | float]], duration_s: float,
                  path: str | Path) -> Path | None:
     """A WAV of ``duration_s`` with each (text, start, end) word at ``start``; None if no espeak."""
     if not available() or not words:
@@ -59,9 +59,9 @@ def speech_track(words: Sequence[Sequence[object]], duration_s: float,
             buf[a:b] += samples[: b - a] * fade
     pcm = np.clip(buf, -32768, 32767).astype("<i2")
     path = Path(path)
-    with wave.open(str(path), "wb") as w:
-        w.setnchannels(1)
-        w.setsampwidth(2)
-        w.setframerate(RATE)
-        w.writeframes(pcm.tobytes())
+    with wave.open(str(path), "wb") as wav:
+        wav.setnchannels(1)
+        wav.setsampwidth(2)
+        wav.setframerate(RATE)
+        wav.writeframes(pcm.tobytes())
     return path
