@@ -27,7 +27,9 @@ class DefaultGroup(click.Group):
 
     default_command = "run"
 
-    def resolve_command(self, ctx: click.Context, args: list[str]):  # type: ignore[override]
+    def resolve_command(
+        self, ctx: click.Context, args: list[str]
+    ) -> tuple[str | None, click.Command | None, list[str]]:
         if args and args[0] in self.commands:
             return super().resolve_command(ctx, args)
         return self.default_command, self.commands[self.default_command], args

@@ -117,8 +117,9 @@ def rt_figure(rt_ms: np.ndarray, correct: np.ndarray, floor_ms: float) -> Figure
     ok = np.isfinite(rt) & (rt > 0)
     if ok.any():
         bins = np.geomspace(max(rt[ok].min(), 50), rt[ok].max() + 1, 40)
-        ax.hist(rt[ok & (correct == 1)], bins=bins, alpha=0.6, label="right (strict)")
-        ax.hist(rt[ok & (correct == 0)], bins=bins, alpha=0.6, label="wrong")
+        # matplotlib's stub types bins as Sequence[float]; hist takes any 1-d array of edges
+        ax.hist(rt[ok & (correct == 1)], bins=bins, alpha=0.6, label="right (strict)")  # type: ignore[arg-type]
+        ax.hist(rt[ok & (correct == 0)], bins=bins, alpha=0.6, label="wrong")  # type: ignore[arg-type]
         ax.set_xscale("log")
     if floor_ms > 0:
         ax.axvline(floor_ms, color="red", linestyle="--", linewidth=1, label=f"speeder floor {floor_ms:g} ms")

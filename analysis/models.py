@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -95,8 +96,8 @@ class ModelResult:
     """
 
     table: pd.DataFrame
-    gee: object | None
-    mixed: object | None
+    gee: Any | None  # statsmodels results: statsmodels ships no types
+    mixed: Any | None
     design: Design
     notes: tuple[str, ...] = ()
 
@@ -138,7 +139,7 @@ def _rows(model: str, design: Design, est: np.ndarray, se: np.ndarray) -> list[d
     return rows
 
 
-def fit_gee(design: Design) -> object:
+def fit_gee(design: Design) -> Any:
     """GEE logistic fit with participant clusters and an exchangeable working correlation."""
     model = GEE(design.y, design.X, groups=design.participants, family=Binomial(),
                 cov_struct=Exchangeable(), offset=design.offset)
@@ -155,7 +156,7 @@ class FastGradientBinomialBayesMixedGLM(BinomialBayesMixedGLM):
     statsmodels' own.
     """
 
-    def vb_elbo_grad_base(self, h, tm, tv, fep_mean, vcp_mean, vc_mean, fep_sd, vcp_sd, vc_sd):  # type: ignore[no-untyped-def]
+    def vb_elbo_grad_base(self, h, tm, tv, fep_mean, vcp_mean, vc_mean, fep_sd, vcp_sd, vc_sd):
         u_sum = np.zeros_like(tm)
         r_sum = np.zeros_like(tm)
         sqrt_tv = np.sqrt(tv)
@@ -197,7 +198,7 @@ def mixed_model(design: Design, fast: bool = True) -> BinomialBayesMixedGLM:
                vcp_p=1.0, fe_p=3.0, fep_names=list(design.names), vc_names=vc_names)
 
 
-def fit_mixed(design: Design) -> object:
+def fit_mixed(design: Design) -> Any:
     """Variational-Bayes mixed logistic fit with participant and base random intercepts."""
     model = mixed_model(design)
     # L-BFGS-B: statsmodels' default BFGS keeps a dense inverse Hessian over all random effects

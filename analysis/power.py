@@ -37,7 +37,7 @@ POWER_COLUMNS = ("dimension", "rate", "chance", "trials_per_participant", "n_exa
 def critical_count(n: np.ndarray | int, chance: float, alpha: float) -> np.ndarray:
     """Smallest k with P(X >= k) <= alpha for X ~ Binomial(n, chance), elementwise."""
     n = np.atleast_1d(np.asarray(n, dtype=np.int64))
-    k = binom.isf(alpha, n, chance).astype(np.int64) + 1
+    k = np.asarray(binom.isf(alpha, n, chance)).astype(np.int64) + 1
     # Guard the float edge of isf: step until k is the smallest count meeting the level.
     for _ in range(3):
         too_low = binom.sf(k - 1, n, chance) > alpha
@@ -50,7 +50,7 @@ def critical_count(n: np.ndarray | int, chance: float, alpha: float) -> np.ndarr
 def exact_power(n: np.ndarray | int, chance: float, rate: float, alpha: float) -> np.ndarray:
     """Power of the exact one-sided binomial test of n trials at level alpha when the rate is ``rate``."""
     n = np.atleast_1d(np.asarray(n, dtype=np.int64))
-    return binom.sf(critical_count(n, chance, alpha) - 1, n, rate)
+    return np.asarray(binom.sf(critical_count(n, chance, alpha) - 1, n, rate))
 
 
 def _check(rate: float, chance: float, alpha: float, power: float, trials: int) -> None:
@@ -170,7 +170,7 @@ def plan_participants(
     table = pd.DataFrame(rows, columns=list(POWER_COLUMNS))
     for c in ("n_exact", "n_exact_holm", "n_simulated_holm"):
         table[c] = table[c].astype("Int64")
-    settings = {"chance": chance, "trials_per_participant": trials, "alpha": alpha, "power": power,
+    settings: dict[str, object] = {"chance": chance, "trials_per_participant": trials, "alpha": alpha, "power": power,
                 "participant_sd": participant_sd, "simulations": simulations if simulate else 0,
                 "seed": seed, "max_participants": max_participants, "holm_family": D}
     return PowerPlan(table=table, settings=settings)

@@ -22,6 +22,7 @@ from datetime import UTC, datetime
 from importlib import metadata
 from pathlib import Path
 from string import Template
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -120,7 +121,9 @@ def study_config_info(path: str | Path) -> dict[str, object]:
         data = tomllib.loads(raw.decode("utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError):
         return info
-    study = data.get("study") if isinstance(data.get("study"), dict) else {}
+    study = data.get("study")
+    if not isinstance(study, dict):
+        study = {}
     for key in ("name", "title", "id", "version"):
         value = study.get(key, data.get(key))
         if isinstance(value, str | int | float):
@@ -161,12 +164,12 @@ class AnalysisResult:
             c for c in t.columns if c not in BY_COLUMNS or c in BREAKDOWNS.get(breakdown, ())]
         return t[keep].reset_index(drop=True)
 
-    def summary_dict(self) -> dict[str, object]:
+    def summary_dict(self) -> dict[str, Any]:
         """All headline numbers, JSON-ready (summary.json)."""
         raw, kept = self.raw, self.data
         kinds = kept["kind"].value_counts().to_dict()
 
-        def rates(criterion: str) -> dict[str, dict[str, float]]:
+        def rates(criterion: str) -> dict[str, dict[str, object]]:
             t = self.table("dimension", criterion)
             return {r["dimension"]: {k: _num(r[k]) for k in ("n", "correct", "rate", "ci_low", "ci_high",
                                                                "wilson_low", "wilson_high", "chance", "p_value",
