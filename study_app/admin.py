@@ -26,6 +26,7 @@ from flask import (
     session,
     url_for,
 )
+from flask.typing import ResponseReturnValue
 from sqlalchemy import func, select, update
 from werkzeug.security import check_password_hash, generate_password_hash
 
@@ -105,7 +106,7 @@ def _inject() -> dict[str, Any]:
 
 
 @bp.route("/login", methods=["GET", "POST"])
-def login():  # type: ignore[no-untyped-def]
+def login() -> ResponseReturnValue:
     st = state()
     error = None
     if request.method == "POST":
@@ -134,7 +135,7 @@ def login():  # type: ignore[no-untyped-def]
 
 
 @bp.post("/logout")
-def logout():  # type: ignore[no-untyped-def]
+def logout() -> ResponseReturnValue:
     """End the session everywhere: every copy of this cookie (and the account's other sessions)."""
     check_csrf()
     user = current_admin()
@@ -146,7 +147,7 @@ def logout():  # type: ignore[no-untyped-def]
 
 @bp.post("/pause")
 @login_required
-def pause():  # type: ignore[no-untyped-def]
+def pause() -> ResponseReturnValue:
     check_csrf()
     runs.set_paused(state(), True)
     return redirect(url_for("admin.dashboard"))
@@ -154,7 +155,7 @@ def pause():  # type: ignore[no-untyped-def]
 
 @bp.post("/resume")
 @login_required
-def resume():  # type: ignore[no-untyped-def]
+def resume() -> ResponseReturnValue:
     check_csrf()
     runs.set_paused(state(), False)
     return redirect(url_for("admin.dashboard"))
@@ -162,7 +163,7 @@ def resume():  # type: ignore[no-untyped-def]
 
 @bp.post("/participants/<participant_id>/returned")
 @login_required
-def mark_returned(participant_id: str):  # type: ignore[no-untyped-def]
+def mark_returned(participant_id: str) -> ResponseReturnValue:
     """Prolific "returned" a submission: the run stops and its design slot is freed for a newcomer."""
     check_csrf()
     st = state()
@@ -176,26 +177,26 @@ def mark_returned(participant_id: str):  # type: ignore[no-untyped-def]
 
 @bp.get("/")
 @login_required
-def dashboard():  # type: ignore[no-untyped-def]
+def dashboard() -> ResponseReturnValue:
     st = state()
     return render_template("dashboard.html", cfg=st.cfg, d=dashboard_data(st))
 
 
 @bp.get("/status.json")
 @login_required
-def status_json():  # type: ignore[no-untyped-def]
+def status_json() -> ResponseReturnValue:
     return jsonify(dashboard_data(state()))
 
 
 @bp.get("/export.<fmt>")
 @login_required
-def download(fmt: str):  # type: ignore[no-untyped-def]
+def download(fmt: str) -> ResponseReturnValue:
     return _download(fmt, "responses")
 
 
 @bp.get("/participants.<fmt>")
 @login_required
-def download_participants(fmt: str):  # type: ignore[no-untyped-def]
+def download_participants(fmt: str) -> ResponseReturnValue:
     return _download(fmt, "participants")
 
 
@@ -211,7 +212,7 @@ def _download(fmt: str, table: str) -> Response:
 
 @bp.get("/participants/<participant_id>")
 @login_required
-def participant(participant_id: str):  # type: ignore[no-untyped-def]
+def participant(participant_id: str) -> ResponseReturnValue:
     """One participant's run: what they told us, the pre-flight check, the analysis' flags, each trial."""
     st = state()
     with st.db.reading() as s:

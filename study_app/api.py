@@ -10,6 +10,7 @@ import re
 from typing import Any
 
 from flask import Blueprint, current_app, jsonify, request
+from flask.typing import ResponseReturnValue
 
 from . import runs
 from .openapi import openapi_document
@@ -139,50 +140,50 @@ def _path_ids(endpoint: str | None, values: dict[str, Any] | None) -> None:
 
 
 @bp.post("/participants")
-def create_participant():  # type: ignore[no-untyped-def]
+def create_participant() -> ResponseReturnValue:
     status, payload = runs.create_participant(state(), body(), bearer(), request.headers.get("User-Agent"),
                                            request.remote_addr)
     return jsonify(payload), status
 
 
 @bp.get("/participants/<participant_id>")
-def participant(participant_id: str):  # type: ignore[no-untyped-def]
+def participant(participant_id: str) -> ResponseReturnValue:
     return jsonify(runs.participant_status(state(), bearer(), participant_id))
 
 
 @bp.get("/participants/<participant_id>/next")
-def next_trial(participant_id: str):  # type: ignore[no-untyped-def]
+def next_trial(participant_id: str) -> ResponseReturnValue:
     return jsonify(runs.next_trial(state(), bearer(), participant_id))
 
 
 @bp.post("/participants/<participant_id>/demographics")
-def demographics(participant_id: str):  # type: ignore[no-untyped-def]
+def demographics(participant_id: str) -> ResponseReturnValue:
     return jsonify(runs.save_form(state(), bearer(), participant_id, "demographics", Body()))
 
 
 @bp.post("/participants/<participant_id>/questionnaire")
-def questionnaire(participant_id: str):  # type: ignore[no-untyped-def]
+def questionnaire(participant_id: str) -> ResponseReturnValue:
     return jsonify(runs.save_form(state(), bearer(), participant_id, "questionnaire", Body()))
 
 
 @bp.post("/trials/<trial_id>/response")
-def response(trial_id: str):  # type: ignore[no-untyped-def]
+def response(trial_id: str) -> ResponseReturnValue:
     status, payload = runs.submit_response(state(), bearer(), trial_id, Body())
     return jsonify(payload), status
 
 
 @bp.post("/trials/<trial_id>/video-failed")
-def video_failed(trial_id: str):  # type: ignore[no-untyped-def]
+def video_failed(trial_id: str) -> ResponseReturnValue:
     return jsonify(runs.report_video_failure(state(), bearer(), trial_id, Body()))
 
 
 @bp.get("/trials/<trial_id>/oracle")
-def oracle(trial_id: str):  # type: ignore[no-untyped-def]
+def oracle(trial_id: str) -> ResponseReturnValue:
     return jsonify(runs.oracle(state(), bearer(), trial_id))
 
 
 @bp.get("/study")
-def study():  # type: ignore[no-untyped-def]
+def study() -> ResponseReturnValue:
     """Public study description the pages render (texts, options, one example pair per dimension)."""
     st = state()
     cfg = st.cfg
@@ -220,5 +221,5 @@ def worked_examples(st: runs.State) -> dict[str, dict[str, Any]]:
 
 
 @bp.get("/openapi.json")
-def openapi():  # type: ignore[no-untyped-def]
+def openapi() -> ResponseReturnValue:
     return jsonify(openapi_document())

@@ -218,7 +218,7 @@ def order_trials(placements: Sequence[Placement], slot: int, dimensions: Sequenc
     dims = [d for d in dimensions if any(x.pair.dimension == d for x in placements)]
     row = williams_row(len(dims), slot)
     rank = {dims[i]: pos for pos, i in enumerate(row)}
-    keyed = []
+    keyed: list[tuple[float, int, str, Placement]] = []
     for dim in dims:
         mine = [x for x in placements if x.pair.dimension == dim]
         r = slot % len(mine)

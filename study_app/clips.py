@@ -11,6 +11,7 @@ import re
 from pathlib import Path
 
 from flask import Blueprint, Response, current_app, send_file
+from flask.typing import ResponseReturnValue
 
 from .security import ApiError
 
@@ -20,7 +21,7 @@ ONE_YEAR = 365 * 24 * 3600
 
 
 @bp.get("/clips/<key>.mp4")
-def clip(key: str):  # type: ignore[no-untyped-def]
+def clip(key: str) -> ResponseReturnValue:
     state = current_app.extensions["gesturelab"]
     c = state.manifest.by_key(key) if KEY.fullmatch(key) else None
     if c is None:
@@ -33,7 +34,7 @@ def clip(key: str):  # type: ignore[no-untyped-def]
 
 
 @bp.get("/clips/<key>.png")
-def poster(key: str):  # type: ignore[no-untyped-def]
+def poster(key: str) -> ResponseReturnValue:
     """The clip's poster frame (manifest field `poster`), shown before the video plays."""
     state = current_app.extensions["gesturelab"]
     c = state.manifest.by_key(key) if KEY.fullmatch(key) else None

@@ -211,7 +211,7 @@ class _Batcher:
         job.done.wait()
         if job.error is not None:
             raise job.error
-        return job.result  # type: ignore[no-any-return]
+        return job.result
 
     def stop(self) -> None:
         if self._thread is not None and self._thread.is_alive() and self._pid == os.getpid():

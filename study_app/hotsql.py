@@ -12,13 +12,14 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 from sqlalchemy import (
     Boolean,
     DateTime,
     Integer,
     String,
+    Table,
     bindparam,
     case,
     exists,
@@ -30,13 +31,15 @@ from sqlalchemy import (
 )
 from sqlalchemy.engine import Dialect
 from sqlalchemy.sql import ClauseElement
+from sqlalchemy.sql.compiler import SQLCompiler
 
 from .models import Participant, Response, Study, Trial
 
-_P = Participant.__table__
-_T = Trial.__table__
-_R = Response.__table__
-_S = Study.__table__
+# A declarative model's __table__ is typed as a FromClause; for these models it is the Table.
+_P = cast(Table, Participant.__table__)
+_T = cast(Table, Trial.__table__)
+_R = cast(Table, Response.__table__)
+_S = cast(Table, Study.__table__)
 
 ANSWER_COLUMNS = ("dimension", "direction", "rt_ms", "replays_a", "replays_b", "watch_coverage",
                   "blur_count", "screen_width", "screen_height", "rt_shown_ms", "visible_a", "visible_b")
@@ -84,6 +87,8 @@ def prepare(stmt: ClauseElement, dialect: Dialect) -> Prepared:
     """Compile `stmt` for `dialect` once. Every value must be a named bindparam (anonymous ones
     are named differently per dialect); expanding (IN) parameters are refused."""
     compiled = stmt.compile(dialect=dialect)
+    if not isinstance(compiled, SQLCompiler):  # DDL compiles to a DDLCompiler: nothing to prepare
+        raise ValueError("only SQL statements (not DDL) can be prepared")
     if getattr(compiled, "literal_execute_params", None) or getattr(compiled, "post_compile_params", None):
         raise ValueError("statements with expanding or literal-execute parameters cannot be prepared")
     names = tuple(compiled.positiontup or ()) if dialect.positional else tuple(compiled.binds)

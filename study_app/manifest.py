@@ -112,7 +112,7 @@ def load_manifest(stimuli_dir: str | Path) -> Manifest:
             raise ManifestError(f"{where}: missing or malformed field ({e})") from None
         if rel.is_absolute() or not clip.path.is_relative_to(root):
             raise ManifestError(f"{where}: file {str(rel)!r} lies outside the stimulus directory")
-        if clip.poster is not None and (poster_rel.is_absolute() or not clip.poster.is_relative_to(root)):
+        if clip.poster is not None and poster_rel is not None and (poster_rel.is_absolute() or not clip.poster.is_relative_to(root)):
             raise ManifestError(f"{where}: poster {str(poster_rel)!r} lies outside the stimulus directory")
         if len(sha) < 32 or any(ch not in "0123456789abcdef" for ch in sha):
             raise ManifestError(f"{where}: sha256 {sha!r} is not a hex digest")

@@ -33,7 +33,7 @@ def _json_body(schema: dict[str, Any]) -> dict[str, Any]:
 
 PID = {"name": "participant_id", "in": "path", "required": True, "schema": {"type": "string"}}
 TID = {"name": "trial_id", "in": "path", "required": True, "schema": {"type": "string"}}
-SEC = [{"bearer": []}]
+SEC: list[dict[str, list[str]]] = [{"bearer": []}]
 BODY_ERRORS = (400, 401, 411, 413, 415, 422)  # an authenticated endpoint with a body: 401 is checked first
 
 

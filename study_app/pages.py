@@ -8,11 +8,12 @@ localStorage so a reload or a browser crash resumes at the first unanswered tria
 from __future__ import annotations
 
 from flask import Blueprint, current_app, render_template
+from flask.typing import ResponseReturnValue
 
 bp = Blueprint("pages", __name__)
 
 
 @bp.get("/")
-def landing():  # type: ignore[no-untyped-def]
+def landing() -> ResponseReturnValue:
     st = current_app.extensions["gesturelab"]
     return render_template("study.html", cfg=st.cfg, options=st.cfg.options)

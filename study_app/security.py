@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 
 from flask import Flask, Response, abort, has_request_context, jsonify, request, session
 from flask.sessions import SecureCookieSessionInterface
+from flask.typing import ResponseReturnValue
 from itsdangerous import URLSafeTimedSerializer
 from sqlalchemy import delete, func, select, text
 from sqlalchemy import exc as sa_exc
@@ -183,14 +184,14 @@ class CachedSerializerSessionInterface(SecureCookieSessionInterface):
         return cached[1]
 
 
-def database_errors() -> tuple[type[BaseException], ...]:
+def database_errors() -> tuple[type[Exception], ...]:
     """What a database that is down, read-only or full raises, through SQLAlchemy or the DB-API.
 
     Not IntegrityError, ProgrammingError or DataError: those are conflicts or bugs, not outages.
     """
     import sqlite3
 
-    errs: list[type[BaseException]] = [sa_exc.OperationalError, sa_exc.InternalError, sa_exc.InterfaceError,
+    errs: list[type[Exception]] = [sa_exc.OperationalError, sa_exc.InternalError, sa_exc.InterfaceError,
                                        sa_exc.TimeoutError, sa_exc.DisconnectionError,
                                        sqlite3.OperationalError, sqlite3.InternalError, sqlite3.InterfaceError]
     try:
@@ -231,7 +232,7 @@ def install(app: Flask) -> None:
         return resp
 
     @app.errorhandler(ApiError)
-    def _api_error(e: ApiError):  # type: ignore[no-untyped-def]
+    def _api_error(e: ApiError) -> ResponseReturnValue:
         resp = jsonify(error=e.error, detail=e.detail)
         resp.status_code = e.status
         resp.headers.update(e.headers)  # e.g. Retry-After of a 429
@@ -240,7 +241,7 @@ def install(app: Flask) -> None:
             resp.headers["Cache-Control"] = "no-store"  # a clip's 503 must not be cached with it
         return resp
 
-    def _database_down(e: BaseException):  # type: ignore[no-untyped-def]
+    def _database_down(e: BaseException) -> ResponseReturnValue:
         # Nothing was stored by the failed request (its transaction rolled back) and everything
         # committed before is untouched; the page retries 5xx, so say 503 and why.
         log.error("database unavailable on %s %s: %s: %s", request.method, request.path, type(e).__name__, e)
@@ -259,7 +260,7 @@ def install(app: Flask) -> None:
         app.register_error_handler(err, _database_down)
 
     @app.errorhandler(HTTPException)
-    def _http_error(e: HTTPException):  # type: ignore[no-untyped-def]
+    def _http_error(e: HTTPException) -> ResponseReturnValue:
         name = (e.name or "error").lower().replace(" ", "_")
         if request.path.startswith("/api/") or request.accept_mimetypes.best == "application/json":
             resp = jsonify(error=name, detail=e.description or e.name)

@@ -19,12 +19,16 @@ import os
 import signal
 import sys
 import threading
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from flask import Flask
 
+if TYPE_CHECKING:
+    from waitress.server import BaseWSGIServer, MultiSocketServer
 
-def make_server(app: Flask, host: str = "127.0.0.1", port: int = 5000, threads: int = 8, **kw: Any):  # type: ignore[no-untyped-def]
+
+def make_server(app: Flask, host: str = "127.0.0.1", port: int = 5000, threads: int = 8,
+                **kw: Any) -> MultiSocketServer | BaseWSGIServer:
     """A waitress server bound to host:port (not yet serving: call .run() or use `start_in_thread`)."""
     from waitress.server import create_server
 
@@ -36,21 +40,23 @@ def make_server(app: Flask, host: str = "127.0.0.1", port: int = 5000, threads: 
     return create_server(app, threads=threads, **opts)
 
 
-def start_in_thread(app: Flask, host: str = "127.0.0.1", port: int = 5000, threads: int = 8, **kw: Any):  # type: ignore[no-untyped-def]
+def start_in_thread(app: Flask, host: str = "127.0.0.1", port: int = 5000, threads: int = 8,
+                    **kw: Any) -> Any:
     """Serve in a daemon thread; returns the server (call .close() to stop)."""
-    server = make_server(app, host, port, threads, **kw)
-    server.stopping = False  # type: ignore[attr-defined]
+    # Any: the waitress server with two attributes of ours, stopping and thread, that `stop` uses
+    server: Any = make_server(app, host, port, threads, **kw)
+    server.stopping = False
 
     def _run() -> None:
         try:
             server.run()
         except (OSError, ValueError):  # the loop notices the closed sockets late: expected on stop
-            if not server.stopping:  # type: ignore[attr-defined]
+            if not server.stopping:
                 raise
 
     th = threading.Thread(target=_run, name=f"waitress:{port}", daemon=True)
     th.start()
-    server.thread = th  # type: ignore[attr-defined]
+    server.thread = th
     return server
 
 
@@ -120,7 +126,7 @@ def _run_gunicorn(app: Flask, host: str, port: int, threads: int, workers: int, 
         "proc_name": "gesturelab",
     }
 
-    class _Gunicorn(BaseApplication):  # type: ignore[misc]
+    class _Gunicorn(BaseApplication):
         def load_config(self) -> None:
             for key, value in options.items():
                 self.cfg.set(key, value)
@@ -130,7 +136,8 @@ def _run_gunicorn(app: Flask, host: str, port: int, threads: int, workers: int, 
                 # document no use of it, so it stays closed.
                 self.cfg.set("control_socket_disable", True)
 
-        def load(self) -> Flask:
+        # types-gunicorn types a WSGI app's start_response more narrowly than Flask (PEP 3333)
+        def load(self) -> Flask:  # type: ignore[override]
             return app
 
     _Gunicorn().run()
