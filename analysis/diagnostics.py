@@ -16,6 +16,7 @@
 from __future__ import annotations
 
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -181,7 +182,7 @@ def run_diagnostics(df: pd.DataFrame, floor_ms: float = 800) -> Diagnostics:
                        rt=rt_summary(df, floor_ms), agreement=_safe(agreement, df))
 
 
-def _safe(fn, df: pd.DataFrame) -> dict[str, float]:  # type: ignore[no-untyped-def]
+def _safe(fn: Callable[[pd.DataFrame], dict[str, float]], df: pd.DataFrame) -> dict[str, float]:
     """A diagnostic that cannot be computed on odd data (one participant, no variation) is empty."""
     try:
         with warnings.catch_warnings():

@@ -21,6 +21,7 @@ import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -63,7 +64,7 @@ class ExclusionRules:
         if unknown:
             raise ExclusionRulesError(
                 f"{source}: unknown exclusion rule(s) {', '.join(unknown)}; allowed: {', '.join(sorted(known))}")
-        kwargs: dict[str, object] = {}
+        kwargs: dict[str, Any] = {}  # parsed values of several field types
         for name, value in values.items():
             if name == "require_complete":
                 if not isinstance(value, bool):
@@ -83,7 +84,7 @@ class ExclusionRules:
                 rng = "0 or more" if name == "rt_floor_ms" else "between 0 and 1"
                 raise ExclusionRulesError(f"{source}: {name} must be {rng} (got {value!r})")
             kwargs[name] = float(value)
-        return cls(**kwargs)  # type: ignore[arg-type]
+        return cls(**kwargs)
 
     @classmethod
     def from_study_config(cls, path: str | Path) -> ExclusionRules:

@@ -16,6 +16,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from datetime import UTC, datetime, timedelta
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -66,13 +67,13 @@ def marginal_rate(p: float, sd: float, n_nodes: int = 60) -> float:
     return float(np.sum(w * expit(logit(p) + sd * x)) / np.sum(w))
 
 
-def simulate_responses(spec: SimulationSpec | None = None, **overrides: object) -> pd.DataFrame:
+def simulate_responses(spec: SimulationSpec | None = None, **overrides: Any) -> pd.DataFrame:
     """A responses export (columns and value formats of the study app's export) from ``spec``.
 
     Keyword overrides replace fields of ``spec`` (or of the default spec). The truth is kept in
     ``df.attrs["simulation"]`` (spec and per-participant effects and roles).
     """
-    spec = replace(spec or SimulationSpec(), **overrides)  # type: ignore[arg-type]
+    spec = replace(spec or SimulationSpec(), **overrides)
     unknown = set(spec.probabilities) - set(DIMENSIONS)
     if unknown:
         raise ValueError(f"unknown dimension code(s) {sorted(unknown)}; allowed: {', '.join(DIMENSIONS)}")

@@ -72,8 +72,11 @@ def build_parts(skel: Skeleton | None = None) -> tuple[Part, ...]:
     at = {n: rest[i] for i, n in enumerate(skel.names)}
     parts: list[Part] = []
 
-    def add(joint: str, meshes: list[trimesh.Trimesh], color: tuple[float, ...]) -> None:
-        parts.append(Part(joint, trimesh.util.concatenate(meshes), color))  # type: ignore[arg-type]
+    def add(joint: str, meshes: list[trimesh.Trimesh], color: tuple[float, float, float, float]) -> None:
+        mesh = trimesh.util.concatenate(meshes)  # typed Geometry: Trimesh parts give a Trimesh
+        if not isinstance(mesh, trimesh.Trimesh):
+            raise TypeError(f"{joint}: concatenated parts are a {type(mesh).__name__}, not a mesh")
+        parts.append(Part(joint, mesh, color))
 
     # Trunk: hips, abdomen, chest, shoulders as smooth ellipsoids (no seams to distract).
     add("pelvis", [_ellipsoid(np.array([0.0, 0.06, -0.03]), (0.17, 0.11, 0.11))], TROUSERS)

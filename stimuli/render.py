@@ -160,9 +160,10 @@ def framing_for(profile: Profile, agents: Iterable[Agent] = ()) -> Framing:
     scales: list[Vec3] = [(1.0, 1.0, 1.0)]
     for expand, contract in sets:
         for f, spc in ((expand, 1.0), (contract, -1.0)):
-            scale = tuple(1.0 + spc * float(v) for v in f)
+            sx, sy, sz = (1.0 + spc * float(v) for v in f)
+            scale = (sx, sy, sz)
             if scale not in scales:
-                scales.append(scale)  # type: ignore[arg-type]
+                scales.append(scale)
     return Framing(tuple(scales), float(profile.body.reach_fraction))
 
 
@@ -199,7 +200,8 @@ def frame_camera(settings: RenderSettings, framing: Framing) -> Camera:
     need_y = corners[:, 2] + np.abs(corners[:, 1] - cy) / t
     distance = float(max(need_x.max(), need_y.max()))
     return Camera(yfov, aspect, (float(cx), float(cy)), distance,
-                  (tuple(map(float, lo)), tuple(map(float, hi))))  # type: ignore[arg-type]
+                  ((float(lo[0]), float(lo[1]), float(lo[2])),
+                   (float(hi[0]), float(hi[1]), float(hi[2]))))
 
 
 # ---------------------------------------------------------------- renderer (one per process)

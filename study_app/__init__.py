@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from flask import Flask
+from flask.json.provider import DefaultJSONProvider
 from werkzeug.middleware.proxy_fix import ProxyFix
 
 from .assign import check_design
@@ -94,11 +95,13 @@ def create_app(config: Mapping[str, Any] | str | Path | StudyConfig | None = Non
         TESTING=testing,
         JSON_SORT_KEYS=False,
     )
-    app.json.sort_keys = False  # type: ignore[attr-defined]
+    if isinstance(app.json, DefaultJSONProvider):  # always, unless a subclass sets json_provider_class
+        app.json.sort_keys = False
     proxies = trusted_proxies(cfg)
     if proxies:
         # request.remote_addr becomes the client the last `proxies` hops saw: the login limiter
         # keys on it. Never on by default: without a proxy anyone could forge X-Forwarded-For.
+        # Flask documents this wrapping; mypy refuses any assignment to a method
         app.wsgi_app = ProxyFix(app.wsgi_app, x_for=proxies, x_proto=proxies)  # type: ignore[method-assign]
     app.extensions["gesturelab"] = runs.State(
         cfg=cfg, manifest=manifest, db=db, study_id=study_id,

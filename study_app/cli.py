@@ -4,11 +4,18 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 
 from .config import ConfigError
 from .manifest import ManifestError
+
+if TYPE_CHECKING:
+    from flask import Flask
+
+    from .config import StudyConfig
+    from .manifest import Manifest
 
 
 def _fail(msg: str) -> None:
@@ -62,22 +69,22 @@ def serve(stimuli: str | None, config: str | None, db: str | None, host: str, po
     run(app, host=host, port=port, threads=threads, workers=workers, server=server)
 
 
-def _audit_passes(app: object, n_participants: int | None = None, margin: float | None = None,
+def _audit_passes(app: Flask, n_participants: int | None = None, margin: float | None = None,
                   verbose: bool = False) -> bool:
     """Run the design audit on the app's config and manifest; print the verdict (the table when
     it fails or when asked). False = a strategy beats chance: do not launch."""
-    st = app.extensions["gesturelab"]  # type: ignore[attr-defined]
+    st = app.extensions["gesturelab"]
     return audit_passes(st.cfg, st.manifest, n_participants, margin, verbose)
 
 
-def audit_passes(cfg: object, manifest: object, n_participants: int | None = None,
+def audit_passes(cfg: StudyConfig, manifest: Manifest, n_participants: int | None = None,
                  margin: float | None = None, verbose: bool = False) -> bool:
     """`_audit_passes` on a config and manifest (no database needed)."""
     from analysis.strategies import DEFAULT_MARGIN
 
     from .audit import audit_design
 
-    result = audit_design(cfg, manifest, n_participants,  # type: ignore[arg-type]
+    result = audit_design(cfg, manifest, n_participants,
                           DEFAULT_MARGIN if margin is None else margin)
     text = result.summary()
     if result.passed and not verbose:

@@ -14,12 +14,15 @@ import io
 import json
 from datetime import datetime
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from sqlalchemy import Engine, case, func, inspect, or_, select
 
 from .db import make_engine, normalise_url
 from .models import Participant, Response, Study, Trial
+
+if TYPE_CHECKING:
+    import pandas as pd
 from .runs import DEMOGRAPHIC_KEYS, QUESTIONNAIRE_KEYS
 
 COLUMNS: tuple[str, ...] = (
@@ -282,7 +285,7 @@ def write_export(db: str | Engine, path: str | Path, fmt: str = "csv", table: st
     return n
 
 
-def export_dataframe(db_url: str | Engine):  # type: ignore[no-untyped-def]
+def export_dataframe(db_url: str | Engine) -> pd.DataFrame:
     """The export as a pandas DataFrame, parsed from the same CSV text a file would hold."""
     import pandas as pd
 

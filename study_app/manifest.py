@@ -9,7 +9,7 @@ because ids of generated clips often spell out the condition ("beat_spc+1") and 
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -61,9 +61,11 @@ class Manifest:
     # (kept pair id, dropped pair id): pairs that showed the same two clips for the same dimension
     # (e.g. oac "up" = "down" reversed); the assignment shows the kept one in both orders.
     reconciled: tuple[tuple[str, str], ...] = ()
+    # clips by cache key, filled in by load_manifest
+    _keys: dict[str, Clip] = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def by_key(self, key: str) -> Clip | None:
-        return self._keys.get(key)  # type: ignore[attr-defined]
+        return self._keys.get(key)
 
     def pairs_of(self, kind: str) -> list[Pair]:
         return sorted((p for p in self.pairs.values() if p.kind == kind), key=lambda p: p.id)

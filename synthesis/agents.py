@@ -36,7 +36,8 @@ class Agent:
     def factors(self, spc: float, profile_expand: Vec3, profile_contract: Vec3) -> Vec3:
         """This agent's spatial factors for the sign of spc (its own where set, else the profile's)."""
         own, base = (self.expand, profile_expand) if spc >= 0 else (self.contract, profile_contract)
-        return tuple(b if o is None else o for o, b in zip(own, base, strict=True))  # type: ignore[return-value]
+        x, y, z = (b if o is None else o for o, b in zip(own, base, strict=True))
+        return (x, y, z)
 
 
 def default_agent() -> Agent:

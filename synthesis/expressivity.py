@@ -17,7 +17,7 @@ def check_value(code: str, value: object) -> float:
         )
     lo, hi = DIMENSION_RANGES[code]
     try:
-        v = float(value)  # type: ignore[arg-type]
+        v = float(value)  # type: ignore[arg-type]  # unchecked input: float() is the check
     except (TypeError, ValueError):
         raise ValueError(f"{code} must be a number in [{lo:g}, {hi:g}], got {value!r}") from None
     if math.isnan(v) or not lo <= v <= hi:

@@ -442,7 +442,8 @@ class Planner:
             palm = palm or gk.palm
             hand = hand or gk.hand
             blend = hand_blend(e.pwr, self.p, gk.hand_fixed) if blend is None else blend
-        return ArmKey(time=t, wrist=tuple(map(float, wrist)), swivel=sw,  # type: ignore[arg-type]
+        wx, wy, wz = map(float, wrist)
+        return ArmKey(time=t, wrist=(wx, wy, wz), swivel=sw,
                       palm=palm or self.p.body.rest_palm, hand_shape=hand or self.p.body.rest_hand,
                       hand_blend=0.0 if blend is None else blend, tension=tt, continuity=cc,
                       bias=bb, phase=phase, gesture_index=gi)

@@ -38,10 +38,11 @@ def spc_factors(spc: float, expand: Vec3, contract: Vec3) -> Vec3:
 def scale_position(p: Vec3, spc: float, factors: Vec3, fixed: Iterable[str] = ()) -> Vec3:
     """p' = diag(1 + spc*f_h, 1 + spc*f_v, 1 + spc*f_f) p, leaving the fixed axes as they are."""
     fixed_set = set(fixed)
-    return tuple(  # type: ignore[return-value]
+    x, y, z = (
         c if axis in fixed_set else c * (1.0 + spc * f)
         for c, f, axis in zip(p, factors, AXES, strict=True)
     )
+    return (x, y, z)
 
 
 def mirror(p: Vec3, arm: str) -> Vec3:
@@ -55,7 +56,8 @@ def mirror(p: Vec3, arm: str) -> Vec3:
 
 def to_world(p_cm: Vec3, solar_plexus_m: Vec3) -> Vec3:
     """Solar-plexus centimetres -> world metres (origin pelvis root, y up, +z forward)."""
-    return tuple(c / 100.0 + o for c, o in zip(p_cm, solar_plexus_m, strict=True))  # type: ignore[return-value]
+    x, y, z = (c / 100.0 + o for c, o in zip(p_cm, solar_plexus_m, strict=True))
+    return (x, y, z)
 
 
 def swivel(theta: float, spc: float, factor: float = 0.5, lo: float = 0.0,

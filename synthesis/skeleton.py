@@ -73,18 +73,18 @@ def _hand_joints(side: str) -> list[Joint]:
 
 def _body_joints() -> list[Joint]:
     chest = (0.0, 0.45, -0.05)
-    rs = tuple(a - b for a, b in zip(RIGHT_SHOULDER, chest, strict=True))
-    ls = tuple(a - b for a, b in zip(LEFT_SHOULDER, chest, strict=True))
+    rs = (RIGHT_SHOULDER[0] - chest[0], RIGHT_SHOULDER[1] - chest[1], RIGHT_SHOULDER[2] - chest[2])
+    ls = (LEFT_SHOULDER[0] - chest[0], LEFT_SHOULDER[1] - chest[1], LEFT_SHOULDER[2] - chest[2])
     return [
         Joint("pelvis", None, (0.0, 0.0, 0.0)),
         Joint("spine", "pelvis", SOLAR_PLEXUS),
         Joint("chest", "spine", (0.0, chest[1] - SOLAR_PLEXUS[1], chest[2])),
         Joint("neck", "chest", (0.0, 0.21, -0.01)),
         Joint("head", "neck", (0.0, 0.09, 0.02)),
-        Joint("r_shoulder", "chest", rs),  # type: ignore[arg-type]
+        Joint("r_shoulder", "chest", rs),
         Joint("r_elbow", "r_shoulder", (0.0, -UPPER_ARM_LENGTH, 0.0)),
         Joint("r_wrist", "r_elbow", (0.0, -FOREARM_LENGTH, 0.0)),
-        Joint("l_shoulder", "chest", ls),  # type: ignore[arg-type]
+        Joint("l_shoulder", "chest", ls),
         Joint("l_elbow", "l_shoulder", (0.0, -UPPER_ARM_LENGTH, 0.0)),
         Joint("l_wrist", "l_elbow", (0.0, -FOREARM_LENGTH, 0.0)),
     ]
