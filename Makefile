@@ -31,11 +31,14 @@ $(STAMP): pyproject.toml
 demo: setup
 	$(VENV)/bin/gesturelab demo
 
-test: setup
+# lint first: a lint or type error fails `make test`, and so CI (.ci/run)
+test: lint
 	PYOPENGL_PLATFORM=egl $(PY) -m pytest -q
 
+# ruff on the whole tree; mypy on the packages listed in pyproject.toml's [tool.mypy]
 lint: setup
 	$(VENV)/bin/ruff check .
+	$(PY) -m mypy
 
 bench: setup
 	PYOPENGL_PLATFORM=egl $(PY) bench/synthesis.py
@@ -45,4 +48,4 @@ bench: setup
 	$(PY) bench/analysis.py
 
 clean:
-	rm -rf $(VENV) .pytest_cache .ruff_cache build *.egg-info
+	rm -rf $(VENV) .pytest_cache .ruff_cache .mypy_cache build *.egg-info
