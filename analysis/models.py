@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -93,7 +94,7 @@ class ModelResult:
     """
 
     table: pd.DataFrame
-    gee: object | None
+    gee: Any | None  # statsmodels results: statsmodels ships no types
     mixed: LaplaceGLMMResult | None
     design: Design
     notes: tuple[str, ...] = ()
@@ -136,7 +137,7 @@ def _rows(model: str, design: Design, est: np.ndarray, se: np.ndarray) -> list[d
     return rows
 
 
-def fit_gee(design: Design) -> object:
+def fit_gee(design: Design) -> Any:
     """GEE logistic fit with participant clusters and an exchangeable working correlation."""
     model = GEE(design.y, design.X, groups=design.participants, family=Binomial(),
                 cov_struct=Exchangeable(), offset=design.offset)
