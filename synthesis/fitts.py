@@ -24,17 +24,19 @@ def speed_step(speed: str | int) -> int:
         raise ValueError(f"unknown speed {speed!r}; expected one of {', '.join(SPEEDS)}") from None
 
 
-def fitts_b(tmp: float, b0: float = 0.1, k: float = 0.2, speed: str | int = "normal",
-            speed_scale: float = 0.25) -> float:
-    """Velocity coefficient b = b0 * (1 - k*tmp) * (1 - speed_scale*s); tmp = +1 is quick."""
-    b = b0 * (1.0 - k * tmp) * (1.0 - speed_scale * speed_step(speed))
+def fitts_b(tmp: float, b0: float, k: float, step: float, speed_scale: float) -> float:
+    """Velocity coefficient b = b0 * (1 - k*tmp) * (1 - speed_scale*s); tmp = +1 is quick.
+
+    `step` is the qualitative speed step s (`speed_step(name)`, -2 .. 2, plus a stroke's bonus);
+    b0, k and speed_scale come from the profile's [timing] (docs/reference.md, "TMP"): no
+    defaults here, so a profile cannot be bypassed by accident."""
+    b = b0 * (1.0 - k * tmp) * (1.0 - speed_scale * step)
     if b <= 0:
-        raise ValueError(f"Fitts b = {b:g} <= 0 (tmp={tmp}, speed={speed}): check tmp_k/speed_scale")
+        raise ValueError(f"Fitts b = {b:g} <= 0 at tmp = {tmp:g}, speed step {step:g}: lower tmp_k or speed_scale")
     return b
 
 
-def segment_duration(distance_cm: float, a: float = 0.1, b: float = 0.1,
-                     min_movement_cm: float = 5.0) -> float:
+def segment_duration(distance_cm: float, a: float, b: float, min_movement_cm: float) -> float:
     """T = a + b*log2(D + 1) for a linear segment of D cm; a alone below the minimum movement."""
     if distance_cm < 0 or not math.isfinite(distance_cm):
         raise ValueError(f"distance must be a finite non-negative number, got {distance_cm}")

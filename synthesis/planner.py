@@ -35,7 +35,7 @@ from .agents import Agent
 from .animation import RealisedGesture
 from .errors import SynthesisInputError, UnmatchedFunctionsError
 from .expressivity import Expressivity
-from .fitts import distance_cm, segment_duration, speed_step
+from .fitts import distance_cm, fitts_b, segment_duration, speed_step
 from .lexicon import ArmPose, Gesture, Lexicon
 from .markup import FunctionTag, Utterance
 from .plan import ArmKey, GesturePlan
@@ -209,11 +209,11 @@ class Planner:
         t = self.p.timing
         s = speed_step(speed) + (t.stroke_speed_bonus if stroke else 0.0)
         s = max(-2.0, min(2.0, s))
-        bb = t.fitts_b * (1.0 - t.tmp_k * e.tmp) * (1.0 - t.speed_scale * s)
-        if bb <= 0:
-            raise SynthesisInputError(
-                f"profile {self.p.name!r} gives Fitts b = {bb:g} <= 0 at tmp = {e.tmp:g}, speed "
-                f"step {s:g}: lower timing.tmp_k or timing.speed_scale", self.p.path or None)
+        try:
+            bb = fitts_b(e.tmp, t.fitts_b, t.tmp_k, s, t.speed_scale)
+        except ValueError as exc:
+            raise SynthesisInputError(f"profile {self.p.name!r}: {exc} (timing.tmp_k, timing.speed_scale)",
+                                      self.p.path or None) from None
         return segment_duration(distance_cm(a, b), t.fitts_a, bb, t.min_movement_cm)
 
     def chain(self, points: Sequence[Vec3], speeds: Sequence[str], e: Expressivity,

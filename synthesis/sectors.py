@@ -7,7 +7,6 @@ for the left arm, and converts them to metres in the world frame (origin at the 
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable
 
 from .vocab import SECTOR_X, SECTOR_Y, SECTOR_Z
@@ -60,9 +59,10 @@ def to_world(p_cm: Vec3, solar_plexus_m: Vec3) -> Vec3:
     return (x, y, z)
 
 
-def swivel(theta: float, spc: float, factor: float = 0.5, lo: float = 0.0,
-           hi: float = math.pi / 2) -> float:
-    """Elbow swivel for spc: min(theta*(1 + f*spc), hi) if spc > 0, max(..., lo) if spc < 0."""
+def swivel(theta: float, spc: float, factor: float, lo: float, hi: float) -> float:
+    """Elbow swivel for spc: min(theta*(1 + f*spc), hi) if spc > 0, max(..., lo) if spc < 0.
+
+    factor (0.5 in both shipped profiles), lo and hi come from the profile's [spc]."""
     t = theta * (1.0 + factor * spc)
     if spc > 0:
         return min(t, hi)

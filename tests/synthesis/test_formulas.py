@@ -72,12 +72,13 @@ def test_mirror_and_world_frame() -> None:
 
 def test_swivel_formula_and_clamps() -> None:
     deg = math.radians
-    assert swivel(deg(20), 0.0) == pytest.approx(deg(20))
-    assert swivel(deg(20), 1.0) == pytest.approx(deg(30))  # 20 * 1.5
-    assert swivel(deg(20), -1.0) == pytest.approx(deg(10))  # 20 * 0.5
-    assert swivel(deg(20), 0.5) == pytest.approx(deg(25))  # 20 * 1.25
-    assert swivel(deg(80), 1.0) == pytest.approx(math.pi / 2)  # 120 deg clamped to pi/2
-    assert swivel(deg(20), -1.0, factor=2.0) == 0.0  # 20 * (1 - 2) < 0 clamped to 0
+    sw = {"factor": 0.5, "lo": 0.0, "hi": math.pi / 2}  # the shipped profiles' [spc] values
+    assert swivel(deg(20), 0.0, **sw) == pytest.approx(deg(20))
+    assert swivel(deg(20), 1.0, **sw) == pytest.approx(deg(30))  # 20 * 1.5
+    assert swivel(deg(20), -1.0, **sw) == pytest.approx(deg(10))  # 20 * 0.5
+    assert swivel(deg(20), 0.5, **sw) == pytest.approx(deg(25))  # 20 * 1.25
+    assert swivel(deg(80), 1.0, **sw) == pytest.approx(math.pi / 2)  # 120 deg clamped to pi/2
+    assert swivel(deg(20), -1.0, **{**sw, "factor": 2.0}) == 0.0  # 20 * (1 - 2) < 0 clamped to 0
     s = PAPER.spatial
     assert s.swivel_default == pytest.approx(deg(20))
     assert (s.swivel_spc_factor, s.swivel_max, s.swivel_min) == pytest.approx((0.5, math.pi / 2, 0))
@@ -87,27 +88,32 @@ def test_swivel_formula_and_clamps() -> None:
 
 
 def test_fitts_segment_durations() -> None:
-    assert segment_duration(15.0, a=0.1, b=0.1) == pytest.approx(0.5)  # 0.1 + 0.1 * log2(16)
-    assert segment_duration(7.0, a=0.1, b=0.1) == pytest.approx(0.4)  # 0.1 + 0.1 * 3
-    assert segment_duration(63.0, a=0.1, b=0.05) == pytest.approx(0.4)  # 0.1 + 0.05 * 6
-    assert segment_duration(4.9, a=0.1, b=0.1) == 0.1  # below 5 cm: a alone
-    assert segment_duration(0.0) == 0.1
+    assert segment_duration(15.0, 0.1, 0.1, 5.0) == pytest.approx(0.5)  # 0.1 + 0.1 * log2(16)
+    assert segment_duration(7.0, 0.1, 0.1, 5.0) == pytest.approx(0.4)  # 0.1 + 0.1 * 3
+    assert segment_duration(63.0, 0.1, 0.05, 5.0) == pytest.approx(0.4)  # 0.1 + 0.05 * 6
+    assert segment_duration(4.9, 0.1, 0.1, 5.0) == 0.1  # below 5 cm: a alone
+    assert segment_duration(0.0, 0.1, 0.1, 5.0) == 0.1
     with pytest.raises(ValueError):
-        segment_duration(-1.0)
+        segment_duration(-1.0, 0.1, 0.1, 5.0)
 
 
 def test_fitts_b_tmp_sign_decision_and_speed_scaling() -> None:
-    assert fitts_b(0.0) == pytest.approx(0.1)
-    assert fitts_b(1.0, k=0.2) == pytest.approx(0.08)  # tmp = +1 is quick: smaller b
-    assert fitts_b(-1.0, k=0.2) == pytest.approx(0.12)
-    assert fitts_b(0.0, speed="fast") == pytest.approx(0.075)  # 1 - 0.25
-    assert fitts_b(0.0, speed="very_slow") == pytest.approx(0.15)  # 1 + 0.5
-    assert fitts_b(1.0, k=0.2, speed="fast") == pytest.approx(0.06)  # 0.1 * 0.8 * 0.75
+    def b(tmp: float, speed: str = "normal", k: float = 0.2) -> float:  # paper-2005's [timing]
+        return fitts_b(tmp, 0.1, k, speed_step(speed), 0.25)
+
+    assert b(0.0) == pytest.approx(0.1)
+    assert b(1.0) == pytest.approx(0.08)  # tmp = +1 is quick: smaller b
+    assert b(-1.0) == pytest.approx(0.12)
+    assert b(0.0, "fast") == pytest.approx(0.075)  # 1 - 0.25
+    assert b(0.0, "very_slow") == pytest.approx(0.15)  # 1 + 0.5
+    assert b(1.0, "fast") == pytest.approx(0.06)  # 0.1 * 0.8 * 0.75
     assert speed_step("slow") == -1 and speed_step("very_fast") == 2
     with pytest.raises(ValueError, match="unknown speed"):
         speed_step("quick")
     assert PAPER.timing.tmp_k == 0.2 and REFINED.timing.tmp_k == 0.5
     assert (PAPER.timing.fitts_a, PAPER.timing.fitts_b, PAPER.timing.speed_scale) == (0.1, 0.1, 0.25)
+    with pytest.raises(ValueError, match="Fitts b = .* <= 0"):
+        fitts_b(1.0, 0.1, 1.0, 0.0, 0.25)  # k = 1 stops a tmp = +1 movement: refused, not a zero time
 
 
 def test_distance_in_cm() -> None:

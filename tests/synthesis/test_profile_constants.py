@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from synthesis import ik, motion, planner
+from synthesis import fitts, ik, motion, planner, sectors
 from synthesis.api import (
     plan_gesture,
     plan_utterance,
@@ -29,6 +29,9 @@ OLD_REACH, OLD_X = 0.99, 1.5  # the former defaults of ik/motion and of planner.
     (ik.reach_limits, "reach_fraction"), (ik.clamp_reach, "reach_fraction"),
     (ik.solve_arm, "reach_fraction"), (motion.animate, "reach_fraction"),
     (planner.horizon_length, "x"),
+    (fitts.fitts_b, "b0"), (fitts.fitts_b, "k"), (fitts.fitts_b, "speed_scale"),
+    (fitts.segment_duration, "a"), (fitts.segment_duration, "b"), (fitts.segment_duration, "min_movement_cm"),
+    (sectors.swivel, "factor"), (sectors.swivel, "lo"), (sectors.swivel, "hi"),
 ])
 def test_no_mapping_constant_is_a_default(func, name) -> None:  # type: ignore[no-untyped-def]
     assert inspect.signature(func).parameters[name].default is inspect.Parameter.empty
