@@ -107,6 +107,18 @@ def build_stimuli(root: Path, seconds: float = 1.0) -> Path:
     return root
 
 
+def with_sound(stimuli_dir: Path, root: Path) -> Path:
+    """A copy of a stimulus set whose clips are all marked as carrying sound (`has_audio`)."""
+    import shutil
+
+    shutil.copytree(stimuli_dir, root)
+    m = json.loads((root / "manifest.json").read_text())
+    for c in m["clips"]:
+        c["has_audio"] = True
+    (root / "manifest.json").write_text(json.dumps(m))
+    return root
+
+
 @pytest.fixture(scope="session")
 def stimuli_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     # For the docs' screenshots only (see test_browser.py): a real built stimulus set instead.
@@ -224,4 +236,4 @@ def helpers() -> Any:
     import types
 
     return types.SimpleNamespace(new_participant=new_participant, answer_of=answer_of,
-                                 build_stimuli=build_stimuli, study_config=study_config)
+                                 build_stimuli=build_stimuli, study_config=study_config, with_sound=with_sound)

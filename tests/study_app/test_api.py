@@ -330,17 +330,9 @@ def test_join_with_preflight_result(make_app: Any) -> None:
 
 def test_a_study_with_sound_requires_the_sound_check_when_a_preflight_is_sent(stimuli_dir: Any, tmp_path: Any,
                                                                                db_url: str, helpers: Any) -> None:
-    import json
-    import shutil
-
     from study_app import create_app
 
-    root = tmp_path / "sound"
-    shutil.copytree(stimuli_dir, root)
-    m = json.loads((root / "manifest.json").read_text())
-    for c in m["clips"]:
-        c["has_audio"] = True
-    (root / "manifest.json").write_text(json.dumps(m))
+    root = helpers.with_sound(stimuli_dir, tmp_path / "sound")
     app = create_app(helpers.study_config(), stimuli_dir=root, db_url=db_url, testing=True)
     c = app.test_client()
     base = {"clip_played": True, "saw_motion": True}

@@ -572,18 +572,10 @@ def sound_study(stimuli_dir: Path, tmp_path: Path, helpers: Any) -> Any:
     page's sound check does not touch the database; the server's rule is tested on both in
     test_api.py)."""
     db_url = f"sqlite:///{tmp_path / 'sound.db'}"
-    import json
-    import shutil
-
     from study_app import create_app
     from study_app.serve import start_in_thread, stop
 
-    root = tmp_path / "sound"
-    shutil.copytree(stimuli_dir, root)
-    m = json.loads((root / "manifest.json").read_text())
-    for c in m["clips"]:
-        c["has_audio"] = True
-    (root / "manifest.json").write_text(json.dumps(m))
+    root = helpers.with_sound(stimuli_dir, tmp_path / "sound")
     app = create_app(helpers.study_config(), stimuli_dir=root, db_url=db_url, testing=True)
     import socket
 
