@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -70,19 +71,25 @@ class Manifest:
     def pairs_of(self, kind: str) -> list[Pair]:
         return sorted((p for p in self.pairs.values() if p.kind == kind), key=lambda p: p.id)
 
-    @property
+    # Both below are asked on every join and study description, and the manifest never changes
+    # while the app runs: computed once.
+    @cached_property
     def has_sound(self) -> bool:
         """Whether the study has sound: a clip of a test pair carries audio."""
         return any(self.clips[c].has_audio for p in self.pairs_of("test") for c in (p.clip_a, p.clip_b))
 
+    @cached_property
+    def _held_out(self) -> tuple[Pair, ...]:
+        examples = self.pairs_of("example")
+        if examples:
+            return tuple(examples)
+        test_clips = {c for p in self.pairs_of("test") for c in (p.clip_a, p.clip_b)}
+        return tuple(p for p in self.pairs_of("practice") if not {p.clip_a, p.clip_b} & test_clips)
+
     def held_out_examples(self) -> list[Pair]:
         """Pairs the instructions may show with their answers: the design's example pairs, else
         practice pairs none of whose clips is shown in a test pair; never test material."""
-        examples = self.pairs_of("example")
-        if examples:
-            return examples
-        test_clips = {c for p in self.pairs_of("test") for c in (p.clip_a, p.clip_b)}
-        return [p for p in self.pairs_of("practice") if not {p.clip_a, p.clip_b} & test_clips]
+        return list(self._held_out)
 
 
 def load_manifest(stimuli_dir: str | Path) -> Manifest:

@@ -236,4 +236,5 @@ def helpers() -> Any:
     import types
 
     return types.SimpleNamespace(new_participant=new_participant, answer_of=answer_of,
-                                 build_stimuli=build_stimuli, study_config=study_config, with_sound=with_sound)
+                                 build_stimuli=build_stimuli, study_config=study_config, with_sound=with_sound,
+                                 ServedApp=ServedApp)

@@ -573,18 +573,12 @@ def sound_study(stimuli_dir: Path, tmp_path: Path, helpers: Any) -> Any:
     test_api.py)."""
     db_url = f"sqlite:///{tmp_path / 'sound.db'}"
     from study_app import create_app
-    from study_app.serve import start_in_thread, stop
 
     root = helpers.with_sound(stimuli_dir, tmp_path / "sound")
     app = create_app(helpers.study_config(), stimuli_dir=root, db_url=db_url, testing=True)
-    import socket
-
-    with socket.socket() as sk:
-        sk.bind(("127.0.0.1", 0))
-        port = sk.getsockname()[1]
-    server = start_in_thread(app, "127.0.0.1", port, threads=4)
-    yield app, f"http://127.0.0.1:{port}"
-    stop(server)
+    served = helpers.ServedApp(app)
+    yield app, served.url
+    served.close()
     app.extensions["gesturelab"].db.dispose()
 
 
