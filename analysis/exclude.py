@@ -15,8 +15,6 @@ export must still analyse, and the dashboard must stay up.
 
 from __future__ import annotations
 
-import math
-import tomllib
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
@@ -26,10 +24,14 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from common.errors import InputError
+from common.spec import Field, Table, choice, flag, number
+from common.tomlfile import TomlDoc, read_toml
+
 from .load import ensure_loaded
 
 
-class ExclusionRulesError(ValueError):
+class ExclusionRulesError(InputError):
     """An ``[exclusions]`` table with an unknown name or an out-of-range value."""
 
 
@@ -40,66 +42,59 @@ class RtOriginFallbackWarning(UserWarning):
 RT_ORIGINS: dict[str, str] = {"playback_end": "rt_ms", "trial_shown": "rt_shown_ms"}
 """Speeder-rule time origin -> the export column it reads."""
 
+EXCLUSIONS = Table({
+    "min_catch_accuracy": number(0, 1, 0.5, doc="exclude a participant below this catch accuracy (0 = off)"),
+    "min_attention_accuracy": number(0, 1, 1.0, doc="the same for attention trials (0 = off)"),
+    # 10 minutes: no trial legitimately needs more before its answer, and a typo of seconds for
+    # milliseconds (800000) is caught
+    "rt_floor_ms": number(0, 600_000, 800.0, doc="a test trial answered faster is a speeder trial"),
+    "max_speeder_fraction": number(0, 1, 0.25, doc="exclude above this fraction of speeder trials"),
+    "require_complete": flag(True, doc="exclude participants who did not finish"),
+    "rt_origin": choice(tuple(RT_ORIGINS), "playback_end",
+                        doc="speeder time from playback end (rt_ms) or from the trial shown (rt_shown_ms)"),
+}, what="exclusion rule")
+"""The ``[exclusions]`` table of a study config: the one definition of its rules, ranges and
+defaults, used by the study app's config reader and by the analysis (docs/exclusions.md)."""
+
+
+def _default(name: str) -> Any:
+    spec = EXCLUSIONS.fields[name]
+    assert isinstance(spec, Field)
+    return spec.default
+
 
 @dataclass(frozen=True)
 class ExclusionRules:
-    """Thresholds of the ``[exclusions]`` table (0 disables the two accuracy rules)."""
+    """Thresholds of the ``[exclusions]`` table (0 disables the two accuracy rules); defaults,
+    ranges and choices are those of :data:`EXCLUSIONS`."""
 
-    min_catch_accuracy: float = 0.5
-    min_attention_accuracy: float = 1.0
-    rt_floor_ms: float = 800
-    max_speeder_fraction: float = 0.25
-    require_complete: bool = True
-    rt_origin: str = "playback_end"
+    min_catch_accuracy: float = _default("min_catch_accuracy")
+    min_attention_accuracy: float = _default("min_attention_accuracy")
+    rt_floor_ms: float = _default("rt_floor_ms")
+    max_speeder_fraction: float = _default("max_speeder_fraction")
+    require_complete: bool = _default("require_complete")
+    rt_origin: str = _default("rt_origin")
 
     def __post_init__(self) -> None:
-        if self.rt_origin not in RT_ORIGINS:
-            raise ExclusionRulesError(f"rt_origin must be one of {', '.join(RT_ORIGINS)} (got {self.rt_origin!r})")
+        EXCLUSIONS.parse(self.as_dict(), error=ExclusionRulesError)
 
     @classmethod
-    def from_mapping(cls, values: Mapping[str, object], *, source: str = "[exclusions]") -> ExclusionRules:
-        """Rules from a mapping; unknown names, wrong types and out-of-range values are errors."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise ExclusionRulesError(
-                f"{source}: unknown exclusion rule(s) {', '.join(unknown)}; allowed: {', '.join(sorted(known))}")
-        kwargs: dict[str, Any] = {}  # parsed values of several field types
-        for name, value in values.items():
-            if name == "require_complete":
-                if not isinstance(value, bool):
-                    raise ExclusionRulesError(f"{source}: require_complete must be true or false (got {value!r})")
-                kwargs[name] = value
-                continue
-            if name == "rt_origin":
-                if value not in RT_ORIGINS:
-                    raise ExclusionRulesError(f"{source}: rt_origin must be one of {', '.join(RT_ORIGINS)} "
-                                              f"(got {value!r})")
-                kwargs[name] = value
-                continue
-            if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-                raise ExclusionRulesError(f"{source}: {name} must be a number (got {value!r})")
-            high = math.inf if name == "rt_floor_ms" else 1.0
-            if not 0 <= value <= high:
-                rng = "0 or more" if name == "rt_floor_ms" else "between 0 and 1"
-                raise ExclusionRulesError(f"{source}: {name} must be {rng} (got {value!r})")
-            kwargs[name] = float(value)
-        return cls(**kwargs)
+    def from_mapping(cls, values: Mapping[str, object], *, source: str | None = None,
+                     doc: TomlDoc | None = None, path: tuple[Any, ...] = (),
+                     error: type[InputError] = ExclusionRulesError) -> ExclusionRules:
+        """Rules from a mapping; unknown names, wrong types and out-of-range values are errors.
+
+        ``doc``/``path`` say where the table sits in a file (for the line in the message);
+        ``error`` is the error type to raise (the study config reader raises its own).
+        """
+        doc = doc if doc is not None else TomlDoc({}, None, source)
+        return cls(**EXCLUSIONS.parse(values, doc, path, error))
 
     @classmethod
     def from_study_config(cls, path: str | Path) -> ExclusionRules:
         """Rules from the ``[exclusions]`` table of a study config TOML (defaults if absent)."""
-        path = Path(path)
-        try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise ExclusionRulesError(f"{path}: study config not found") from None
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-            raise ExclusionRulesError(f"{path}: not valid TOML: {exc}") from None
-        table = data.get("exclusions", {})
-        if not isinstance(table, dict):
-            raise ExclusionRulesError(f"{path}: [exclusions] must be a table")
-        return cls.from_mapping(table, source=f"{path} [exclusions]")
+        doc = read_toml(path, ExclusionRulesError)
+        return cls.from_mapping(doc.data.get("exclusions", {}), doc=doc, path=("exclusions",))
 
     def as_dict(self) -> dict[str, object]:
         return {f.name: getattr(self, f.name) for f in fields(self)}

@@ -12,31 +12,19 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, overload
 
-from synthesis.errors import SynthesisInputError, TomlLines, load_toml
+from common.errors import InputError
+from common.spec import REQUIRED, Table, choice, flag, integer, list_of, number, text
+from common.tomlfile import TomlDoc, read_toml
+from synthesis.errors import SynthesisInputError
 from synthesis.vocab import DIMENSION_DEFAULTS, DIMENSION_RANGES, DIMENSIONS
 
-from .render import RenderSettings
+from .render import RENDER_SPEC, RenderSettings
 
 SCHEMES = ("neutral_vs_modified", "low_vs_high")
-_TOP_KEYS = {"name", "description", "seed", "profile", "scheme", "dimensions", "magnitudes",
-             "counterbalance", "catch_per_base", "practice", "practice_bases", "example_bases",
-             "levels", "render", "checks", "bases"}
-_RENDER_KEYS = {"width", "height", "fps", "background", "supersample", "crf", "yfov_deg",
-                "margin", "lead_in_s", "tail_s", "speech"}
-_CHECK_KEYS = {"margin", "tolerance", "tolerances", "exempt_others", "allow"}
-_BASE_KEYS = {"id", "gesture", "utterance", "agent", "expressivity", "dimensions",
-              "practice_only"}
 
 
-class DesignError(ValueError):
-    """A design file that cannot be used; the message is ``file:line: cause``."""
-
-    def __init__(self, cause: str, file: str | Path | None = None, line: int | None = None) -> None:
-        self.cause, self.file, self.line = cause, None if file is None else str(file), line
-        where = self.file or ""
-        if line is not None:
-            where = f"{where}:{line}" if where else f"line {line}"
-        super().__init__(f"{where}: {cause}" if where else cause)
+class DesignError(InputError):
+    """A design file that cannot be used; the message is ``file:line: key: cause``."""
 
 
 @dataclass(frozen=True)
@@ -268,166 +256,113 @@ class Design:
         return list(seen)
 
 
+# ------------------------------------------------------------------------------------- the format
+def _dimension_list(default: Any = None) -> Any:
+    return list_of(choice(DIMENSIONS), default, min_len=1, unique=True)
+
+
+_EXPRESSIVITY = Table({d: number(lo, hi) for d, (lo, hi) in DIMENSION_RANGES.items()},
+                      what="dimension")
+_BASE_ID = r"[A-Za-z0-9_.]+"
+BASE = Table({
+    "id": text(REQUIRED, pattern=_BASE_ID, pattern_doc="letters, digits, '_' or '.'"),
+    "gesture": text(doc="a lexeme of the lexicon (`gesturelab lexicon`)"),
+    "utterance": text(doc="an utterance file, relative to the design file"),
+    "agent": text(doc="an agent file, relative to the design file"),
+    "expressivity": _EXPRESSIVITY,
+    "dimensions": _dimension_list(),
+    "practice_only": flag(False),
+})
+_LEVELS = Table({k: number() for k in ("low", "neutral", "high")})
+CHECKS = Table({
+    "margin": number(0, None, None, doc="required relative change; absent = from the profile's claim"),
+    "tolerance": number(0, None, 0.25),
+    "tolerances": Table(other=number(0), what="feature"),
+    "exempt_others": _dimension_list(["oac"]),
+    "allow": Table(other=list_of(text()), other_keys=DIMENSIONS, what="dimension"),
+})
+RENDER = Table({**RENDER_SPEC.fields,
+                "lead_in_s": number(0, 5, 0.3, doc="rest pose shown before the movement"),
+                "tail_s": number(0, 5, 0.3, doc="rest pose shown after it"),
+                "speech": flag(False)}, what="render setting")
+DESIGN = Table({
+    "name": text(None, min_len=1),
+    "description": text(""),
+    "seed": integer(None, None, 0),
+    "profile": text("paper-2005"),
+    "scheme": choice(SCHEMES, "neutral_vs_modified"),
+    "dimensions": _dimension_list(list(DIMENSIONS)),
+    "magnitudes": list_of(number(0, 1, low_open=True), [1.0], min_len=1),
+    "counterbalance": flag(False),
+    "catch_per_base": integer(0, 100, 1),
+    "practice": integer(0, 100, 0),
+    "practice_bases": list_of(text()),
+    "example_bases": list_of(text()),
+    "levels": Table(other=_LEVELS, other_keys=DIMENSIONS, what="dimension"),
+    "render": RENDER,
+    "checks": CHECKS,
+    "bases": list_of(BASE, REQUIRED, min_len=1),
+})
+"""A design file: every key, type, range and default (docs/design-format.md)."""
+
+
 # ------------------------------------------------------------------------------------- loading
 def load_design(path: str | Path) -> Design:
-    """Read and validate a design file; raises :class:`DesignError` with file and line."""
+    """Read and validate a design file; raises :class:`DesignError` with file, line and key."""
     p = Path(path)
-    try:
-        data, lines, _ = load_toml(p)
-    except SynthesisInputError as e:
-        raise DesignError(e.cause, p, e.line) from None
-    return _parse(data, lines, p)
+    doc = read_toml(p, DesignError)
+    return _build(DESIGN.parse(doc.data, doc, error=DesignError), doc, p)
 
 
-def _parse(data: dict[str, Any], lines: TomlLines, path: Path) -> Design:
-    def fail(cause: str, *where: Any) -> DesignError:
-        return DesignError(cause, path, lines.line(*where) if where else None)
+def _build(v: dict[str, Any], doc: TomlDoc, path: Path) -> Design:
+    """A Design from checked values: the rules between keys and against other files."""
+    def fail(cause: str, *where: Any) -> InputError:
+        return doc.error(cause, *where, error=DesignError)
 
-    def unknown(table: dict[str, Any], allowed: set[str], *where: Any) -> None:
-        for k in table:
-            if k not in allowed:
-                raise fail(f"unknown key {k!r}; allowed: {', '.join(sorted(allowed))}", *where, k)
-
-    unknown(data, _TOP_KEYS)
-
-    def get(table: dict[str, Any], key: str, kind: type | tuple[type, ...], default: Any,
-            *where: Any) -> Any:
-        if key not in table:
-            return default
-        v = table[key]
-        if isinstance(v, bool) and kind in (int, float, (int, float)):
-            raise fail(f"{key} must be a number, got {v!r}", *where, key)
-        if not isinstance(v, kind):
-            name = kind.__name__ if isinstance(kind, type) else " or ".join(k.__name__ for k in kind)
-            raise fail(f"{key} must be of type {name}, got {v!r}", *where, key)
-        return v
-
-    name = get(data, "name", str, path.stem)
-    seed = get(data, "seed", int, 0)
-    profile = get(data, "profile", str, "paper-2005")
     try:
         from synthesis.profiles import load_profile
 
-        load_profile(profile)
+        load_profile(v["profile"])
     except (SynthesisInputError, ValueError) as e:
-        raise fail(f"profile: {e}", "profile") from None
-    scheme = get(data, "scheme", str, "neutral_vs_modified")
-    if scheme not in SCHEMES:
-        raise fail(f"scheme must be one of {', '.join(SCHEMES)}, got {scheme!r}", "scheme")
-    dims = get(data, "dimensions", list, list(DIMENSIONS))
-    dims = _dimensions(dims, fail, "dimensions")
-    mags = get(data, "magnitudes", list, [1.0])
-    if not mags:
-        raise fail("magnitudes must list at least one value", "magnitudes")
-    for m in mags:
-        if isinstance(m, bool) or not isinstance(m, int | float) or not 0 < m <= 1:
-            raise fail(f"magnitudes must be numbers in (0, 1], got {m!r}", "magnitudes")
-    catch = get(data, "catch_per_base", int, 1)
-    practice = get(data, "practice", int, 0)
-    if catch < 0 or catch > 100:
-        raise fail(f"catch_per_base must be in [0, 100], got {catch}", "catch_per_base")
-    if practice < 0 or practice > 100:
-        raise fail(f"practice must be in [0, 100], got {practice}", "practice")
-
-    rt = get(data, "render", dict, {})
-    unknown(rt, _RENDER_KEYS, "render")
-    kwargs = {k: rt[k] for k in ("width", "height", "fps", "supersample", "crf", "yfov_deg",
-                                  "margin") if k in rt}
-    if "background" in rt:
-        bg = rt["background"]
-        if not isinstance(bg, list) or not all(isinstance(c, float | int) and not isinstance(c, bool)
-                                               for c in bg):
-            raise fail("background must be a list of 3 or 4 floats in [0, 1]", "render",
-                       "background")
-        kwargs["background"] = tuple(float(c) for c in bg)
-    try:
-        settings = RenderSettings(**kwargs)
-    except (ValueError, TypeError) as e:
-        bad = next((k for k in kwargs if k in str(e)), None)
-        raise fail(str(e), "render", *( [bad] if bad else [])) from None
-    lead_in = get(rt, "lead_in_s", (int, float), 0.3, "render")
-    tail = get(rt, "tail_s", (int, float), 0.3, "render")
-    for k, v in (("lead_in_s", lead_in), ("tail_s", tail)):
-        if not 0 <= v <= 5:
-            raise fail(f"{k} must be in [0, 5] seconds, got {v}", "render", k)
-    speech = get(rt, "speech", bool, False, "render")
-
-    ct = get(data, "checks", dict, {})
-    unknown(ct, _CHECK_KEYS, "checks")
-    margin = get(ct, "margin", (int, float), None, "checks")
-    tol = get(ct, "tolerance", (int, float), 0.25, "checks")
-    if tol < 0 or (margin is not None and margin < 0):
-        raise fail("checks.margin and checks.tolerance must be >= 0", "checks")
-    tols = get(ct, "tolerances", dict, {}, "checks")
-    for k, v in tols.items():
-        if isinstance(v, bool) or not isinstance(v, int | float) or v < 0:
-            raise fail(f"tolerance for {k!r} must be a number >= 0, got {v!r}", "checks",
-                       "tolerances", k)
-    exempt = _dimensions(get(ct, "exempt_others", list, ["oac"], "checks"), fail, "checks",
-                         "exempt_others")
-    allow = []
-    for dim, feats in get(ct, "allow", dict, {}, "checks").items():
-        if dim not in DIMENSIONS:
-            raise fail(f"checks.allow: unknown dimension {dim!r}", "checks", "allow", dim)
-        if not isinstance(feats, list) or not all(isinstance(f, str) for f in feats):
-            raise fail(f"checks.allow.{dim} must be a list of feature names", "checks", "allow",
-                       dim)
-        allow.append((dim, tuple(feats)))
-    checks = CheckSettings(None if margin is None else float(margin), float(tol),
-                           tuple((str(k), float(v)) for k, v in tols.items()), tuple(exempt),
-                           tuple(allow))
-
-    overrides = []
-    for dim, lv in get(data, "levels", dict, {}).items():
-        if dim not in DIMENSIONS:
-            raise fail(f"levels: unknown dimension {dim!r}; known: {', '.join(DIMENSIONS)}",
-                       "levels", dim)
-        if not isinstance(lv, dict) or set(lv) - {"low", "neutral", "high"}:
-            raise fail("levels.<dim> must be a table with low, neutral, high", "levels", dim)
-        d = default_levels(dim, "utterance")
-        vals = {k: lv.get(k, getattr(d, k)) for k in ("low", "neutral", "high")}
-        lo, hi = DIMENSION_RANGES[dim]
-        for k, v in vals.items():
-            if isinstance(v, bool) or not isinstance(v, int | float) or not lo <= v <= hi:
-                raise fail(f"levels.{dim}.{k} must be a number in [{lo:g}, {hi:g}], got {v!r}",
-                           "levels", dim, k)
-        if not vals["low"] <= vals["neutral"] <= vals["high"] or vals["low"] == vals["high"]:
-            raise fail(f"levels.{dim} needs low <= neutral <= high and low < high", "levels", dim)
-        overrides.append((dim, Levels(float(vals["low"]), float(vals["neutral"]),
-                                      float(vals["high"]))))
-
-    raw_bases = data.get("bases")
-    if not isinstance(raw_bases, list) or not raw_bases:
-        raise fail("the design needs at least one [[bases]] table", *(["bases"] if raw_bases else []))
-    bases = [_base(b, i, path, fail, unknown) for i, b in enumerate(raw_bases)]
+        raise fail(str(e), "profile") from None
+    rt = v["render"]
+    render_kw: dict[str, Any] = {k: tuple(x) if isinstance(x, list) else x
+                                 for k, x in rt.items() if k in RENDER_SPEC.fields}
+    settings = RenderSettings(**render_kw)
+    ct = v["checks"]
+    checks = CheckSettings(ct["margin"], ct["tolerance"], tuple(ct["tolerances"].items()),
+                           tuple(ct["exempt_others"]),
+                           tuple((d, tuple(f)) for d, f in ct["allow"].items()))
+    overrides = [(dim, _levels(dim, lv, fail)) for dim, lv in v["levels"].items()]
+    bases = [_base(b, i, path, fail) for i, b in enumerate(v["bases"])]
     ids = [b.id for b in bases]
     for i, b in enumerate(bases):
         if ids.index(b.id) != i:
             raise fail(f"duplicate base id {b.id!r}", "bases", i, "id")
-    pbases = get(data, "practice_bases", list, ids[:1])
+    pbases = ids[:1] if v["practice_bases"] is None else v["practice_bases"]
     for pb in pbases:
         if pb not in ids:
-            raise fail(f"practice_bases: unknown base {pb!r}; bases: {', '.join(ids)}",
-                       "practice_bases")
+            raise fail(f"unknown base {pb!r}; bases: {', '.join(ids)}", "practice_bases")
     held_out = [b.id for b in bases if b.practice_only]
-    ebases = get(data, "example_bases", list, [b for b in pbases if b in held_out])
+    ebases = v["example_bases"]
+    if ebases is None:
+        ebases = [b for b in pbases if b in held_out]
     for eb in ebases:
         if eb not in ids:
-            raise fail(f"example_bases: unknown base {eb!r}; bases: {', '.join(ids)}",
-                       "example_bases")
+            raise fail(f"unknown base {eb!r}; bases: {', '.join(ids)}", "example_bases")
         if eb not in held_out:
-            raise fail(f"example_bases: base {eb!r} also gives test pairs, so the instructions "
-                       "would show test stimuli with their answers; set practice_only = true on it "
-                       "or name a practice_only base", "example_bases")
+            raise fail(f"base {eb!r} also gives test pairs, so the instructions would show test "
+                       "stimuli with their answers; set practice_only = true on it or name a "
+                       "practice_only base", "example_bases")
 
     design = Design(
-        path=str(path), name=name, description=get(data, "description", str, ""), seed=seed,
-        profile=profile, scheme=scheme, dimensions=tuple(dims),
-        magnitudes=tuple(float(m) for m in mags), counterbalance=get(data, "counterbalance", bool,
-                                                                     False),
-        catch_per_base=catch, practice=practice, practice_bases=tuple(pbases),
-        bases=tuple(bases), render=settings, lead_in_s=float(lead_in), tail_s=float(tail),
-        speech=speech, checks=checks, level_overrides=tuple(overrides), example_bases=tuple(ebases))
+        path=str(path), name=v["name"] or path.stem, description=v["description"], seed=v["seed"],
+        profile=v["profile"], scheme=v["scheme"], dimensions=tuple(v["dimensions"]),
+        magnitudes=tuple(v["magnitudes"]), counterbalance=v["counterbalance"],
+        catch_per_base=v["catch_per_base"], practice=v["practice"], practice_bases=tuple(pbases),
+        bases=tuple(bases), render=settings, lead_in_s=rt["lead_in_s"], tail_s=rt["tail_s"],
+        speech=rt["speech"], checks=checks, level_overrides=tuple(overrides),
+        example_bases=tuple(ebases))
     for b in bases:  # every pair must be realisable with the levels in force
         for dim in b.dimensions or design.dimensions:
             lv = design.levels(dim, b)
@@ -437,75 +372,47 @@ def _parse(data: dict[str, Any], lines: TomlLines, path: Path) -> Design:
     return design
 
 
-def _dimensions(dims: Any, fail: Any, *where: Any) -> list[str]:
-    if not isinstance(dims, list) or not dims:
-        raise fail("must be a non-empty list of dimension codes", *where)
-    for d in dims:
-        if d not in DIMENSIONS:
-            raise fail(f"unknown dimension {d!r}; known codes: {', '.join(DIMENSIONS)}", *where)
-    if len(set(dims)) != len(dims):
-        raise fail("dimensions are listed twice", *where)
-    return list(dims)
+def _levels(dim: str, lv: dict[str, Any], fail: Any) -> Levels:
+    """A dimension's level override: missing ends from the defaults, inside the dimension's range."""
+    d = default_levels(dim, "utterance")
+    vals = {k: getattr(d, k) if lv[k] is None else lv[k] for k in ("low", "neutral", "high")}
+    lo, hi = DIMENSION_RANGES[dim]
+    for k, x in vals.items():
+        if not lo <= x <= hi:
+            raise fail(f"must be a number in [{lo:g}, {hi:g}], got {x!r}", "levels", dim, k)
+    if not vals["low"] <= vals["neutral"] <= vals["high"] or vals["low"] == vals["high"]:
+        raise fail("needs low <= neutral <= high and low < high", "levels", dim)
+    return Levels(float(vals["low"]), float(vals["neutral"]), float(vals["high"]))
 
 
-def _design_file(value: Any, key: str, path: Path, fail: Any, i: int) -> str:
+def _design_file(value: str, key: str, path: Path, fail: Any, i: int) -> str:
     """A base's file (utterance, agent): a path relative to the design file that must exist."""
-    if not isinstance(value, str):
-        raise fail(f"{key} must be a file path (string)", "bases", i, key)
     resolved = (path.parent / value).resolve()
     if not resolved.is_file():
-        raise fail(f"{key} file not found: {resolved}", "bases", i, key)
+        raise fail(f"file not found: {resolved}", "bases", i, key)
     return str(resolved)
 
 
-def _base(raw: Any, i: int, path: Path, fail: Any, unknown: Any) -> Base:
-    if not isinstance(raw, dict):
-        raise fail("each [[bases]] entry must be a table", "bases", i)
-    unknown(raw, _BASE_KEYS, "bases", i)
-    bid = raw.get("id")
-    if not isinstance(bid, str) or not bid or not all(c.isalnum() or c in "_." for c in bid):
-        raise fail(f"bases.id must be a non-empty name of letters, digits, '_' or '.', got {bid!r}",
-                   "bases", i, "id")
-    has_g, has_u = "gesture" in raw, "utterance" in raw
+def _base(raw: dict[str, Any], i: int, path: Path, fail: Any) -> Base:
+    bid = raw["id"]
+    has_g, has_u = raw["gesture"] is not None, raw["utterance"] is not None
     if has_g == has_u:
         raise fail(f"base {bid!r} needs exactly one of gesture = \"LEXEME\" or utterance = \"FILE\"",
                    "bases", i)
     if has_g:
         kind, source = "gesture", raw["gesture"]
-        if not isinstance(source, str):
-            raise fail("gesture must be a lexeme name (string)", "bases", i, "gesture")
-        try:
-            from synthesis import load_lexicon
+        from synthesis import load_lexicon
 
-            names = set(load_lexicon().names())
-        except ImportError:
-            names = None
-        if names is not None and source not in names:
+        if source not in set(load_lexicon().names()):
             raise fail(f"unknown gesture {source!r}; see `gesturelab lexicon`", "bases", i,
                        "gesture")
     else:
         kind = "utterance"
         source = _design_file(raw["utterance"], "utterance", path, fail, i)
-    agent = raw.get("agent")
+    agent = raw["agent"]
     if agent is not None:
         agent = _design_file(agent, "agent", path, fail, i)
-    ex = raw.get("expressivity", {})
-    if not isinstance(ex, dict):
-        raise fail("expressivity must be a table of dimension = value", "bases", i, "expressivity")
-    vals = []
-    for k, v in ex.items():
-        lo, hi = DIMENSION_RANGES.get(k, (0, 0))
-        if k not in DIMENSIONS:
-            raise fail(f"unknown dimension {k!r}; known codes: {', '.join(DIMENSIONS)}", "bases", i,
-                       "expressivity")
-        if isinstance(v, bool) or not isinstance(v, int | float) or not lo <= v <= hi:
-            raise fail(f"{k} must be a number in [{lo:g}, {hi:g}], got {v!r}", "bases", i,
-                       "expressivity")
-        vals.append((k, float(v)))
-    dims = raw.get("dimensions")
-    if dims is not None:
-        dims = tuple(_dimensions(dims, fail, "bases", i, "dimensions"))
-    po = raw.get("practice_only", False)
-    if not isinstance(po, bool):
-        raise fail("practice_only must be true or false", "bases", i, "practice_only")
-    return Base(bid, kind, source, agent, tuple(vals), dims, po)
+    vals = tuple((k, x) for k, x in raw["expressivity"].items() if x is not None)
+    dims = raw["dimensions"]
+    return Base(bid, kind, source, agent, vals, None if dims is None else tuple(dims),
+                raw["practice_only"])

@@ -41,6 +41,9 @@ def _choose_gl_platform() -> None:
 
 _choose_gl_platform()
 
+from common.errors import InputError  # noqa: E402
+from common.spec import Field, Table, integer, list_of, number  # noqa: E402
+from common.tomlfile import TomlDoc  # noqa: E402
 from synthesis.agents import Agent  # noqa: E402
 from synthesis.animation import Animation  # noqa: E402
 from synthesis.profiles import Profile  # noqa: E402
@@ -53,42 +56,61 @@ from synthesis.skeleton import (  # noqa: E402
 )
 from synthesis.vocab import SECTOR_X, SECTOR_Y, SECTOR_Z  # noqa: E402
 
+
+class RenderSettingsError(InputError):
+    """Render settings out of range (an InputError, so also a ValueError)."""
+
 from .avatar import avatar_digest, joint_meshes, joint_poses  # noqa: E402
 
 HAND_REACH = 0.20  # m from the wrist to the farthest fingertip, with a little slack
 BODY_BOX = ((-0.26, -0.16, -0.20), (0.26, 0.92, 0.16))  # trunk, head, hanging hands at rest
 
 
+def _even(v: int) -> str | None:
+    return None if v % 2 == 0 else f"must be even (H.264 needs even frame sizes), got {v}"
+
+
+RENDER_SPEC = Table({
+    "width": Field("int", 640, 16, 4096, check=_even, doc="frame width in pixels"),
+    "height": Field("int", 480, 16, 4096, check=_even, doc="frame height in pixels"),
+    "fps": number(1, 120, 25.0),
+    "background": list_of(number(0, 1), [0.93, 0.94, 0.96, 1.0], min_len=3, max_len=4,
+                          doc="float RGB(A); alpha 1 when omitted"),
+    "yfov_deg": number(5, 120, 30.0, doc="vertical field of view"),
+    "margin": number(0, 0.5, 0.04, high_open=True, doc="fraction of the half-frame kept free at the edges"),
+    "supersample": integer(1, 4, 1, doc="extra anti-aliasing on top of 4x MSAA (render k x larger)"),
+    "crf": integer(0, 51, 20, doc="H.264 constant rate factor (lower = better)"),
+}, what="render setting")
+"""What changes pixels: the one declaration of the render settings' types, ranges and defaults,
+checked for a design file's ``[render]`` table and for every :class:`RenderSettings` built in code."""
+
+
+def _render_default(name: str) -> Any:
+    spec = RENDER_SPEC.fields[name]
+    assert isinstance(spec, Field)
+    return tuple(spec.default) if isinstance(spec.default, list) else spec.default
+
+
 @dataclass(frozen=True)
 class RenderSettings:
-    """Everything that changes pixels; part of the cache key."""
+    """Everything that changes pixels; part of the cache key. Rules: :data:`RENDER_SPEC`."""
 
-    width: int = 640
-    height: int = 480
-    fps: float = 25.0
-    background: tuple[float, float, float, float] = (0.93, 0.94, 0.96, 1.0)
-    yfov_deg: float = 30.0
-    margin: float = 0.04  # fraction of the half-frame kept free at the edges
-    supersample: int = 1  # extra anti-aliasing on top of pyrender's 4x MSAA (render k x larger)
-    crf: int = 20  # H.264 constant rate factor (lower = better)
+    width: int = _render_default("width")
+    height: int = _render_default("height")
+    fps: float = _render_default("fps")
+    background: tuple[float, float, float, float] = _render_default("background")
+    yfov_deg: float = _render_default("yfov_deg")
+    margin: float = _render_default("margin")
+    supersample: int = _render_default("supersample")
+    crf: int = _render_default("crf")
 
     def __post_init__(self) -> None:
-        for name in ("width", "height"):
-            v = getattr(self, name)
-            if not isinstance(v, int) or v < 16 or v > 4096 or v % 2:
-                raise ValueError(f"render.{name} must be an even integer in [16, 4096], got {v!r}")
-        if not 1 <= int(self.fps) <= 120:
-            raise ValueError(f"render.fps must be in [1, 120], got {self.fps!r}")
-        bg = tuple(float(c) for c in self.background)
-        if len(bg) == 3:
-            bg = (*bg, 1.0)
-        if len(bg) != 4 or not all(0.0 <= c <= 1.0 for c in bg):
-            raise ValueError(f"render.background must be 3 or 4 floats in [0, 1], got {self.background!r}")
-        object.__setattr__(self, "background", bg)
-        if self.supersample not in (1, 2, 3, 4):
-            raise ValueError(f"render.supersample must be 1..4, got {self.supersample!r}")
-        if not 0 <= self.crf <= 51:
-            raise ValueError(f"render.crf must be in [0, 51], got {self.crf!r}")
+        values = asdict(self)
+        if isinstance(values["background"], tuple):
+            values["background"] = list(values["background"])
+        checked = RENDER_SPEC.parse(values, TomlDoc({}, None, None), ("render",), RenderSettingsError)
+        bg = tuple(checked["background"])
+        object.__setattr__(self, "background", bg if len(bg) == 4 else (*bg, 1.0))
 
     def key(self) -> str:
         return json.dumps(asdict(self), sort_keys=True)

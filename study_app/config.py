@@ -8,15 +8,16 @@ able to fix it without reading this code. Everything has a default, so an empty 
 from __future__ import annotations
 
 import os
-import re
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 from typing import Any
 
-from analysis.exclude import RT_ORIGINS, ExclusionRules
+from analysis.exclude import EXCLUSIONS, ExclusionRules
+from common.errors import InputError
+from common.spec import Table, choice, flag, integer, list_of, number, text
+from common.tomlfile import TomlDoc, TomlLines, read_toml
 
 DIMENSIONS: tuple[str, ...] = ("oac", "spc", "tmp", "flt", "pwr", "rep")
 
@@ -50,12 +51,12 @@ DEFAULT_TEXTS: dict[str, str] = {
 NO_DIFFERENCE_LABEL = "no difference"
 
 
-class ConfigError(ValueError):
-    """A study config that cannot be used; the message names file, line and cause."""
+class ConfigError(InputError):
+    """A study config that cannot be used; the message names file, line, key and cause."""
 
 
 # The [exclusions] table is one definition shared with the analysis (the dashboard applies the
-# very rules the final analysis applies); this module only adds line-numbered validation.
+# very rules the final analysis applies): analysis.exclude.EXCLUSIONS.
 Exclusions = ExclusionRules
 
 
@@ -141,176 +142,88 @@ class StudyConfig:
         return self._labels.get((dimension, direction), NO_DIFFERENCE_LABEL)
 
 
-# key -> (type, check, message); table "study" holds the scalars.
-_SCALARS: dict[str, tuple[type | tuple[type, ...], Any]] = {
-    "name": (str, lambda v: bool(re.fullmatch(r"[A-Za-z0-9_.-]{1,64}", v))),
-    "title": (str, lambda v: 0 < len(v) <= 200),
-    "stimuli": (str, lambda v: len(v) > 0),
-    "no_difference": (bool, None),
-    "trials_per_participant": (int, lambda v: 0 <= v <= 10000),
-    "trials_per_dimension": (int, lambda v: 0 <= v <= 10000),
-    "practice_trials": (int, lambda v: 0 <= v <= 100),
-    "practice_feedback": (bool, None),
-    "catch_trials": (int, lambda v: 0 <= v <= 100),
-    "attention_trials": (int, lambda v: 0 <= v <= 100),
-    "replay_limit": (int, lambda v: 0 <= v <= 100),
-    "must_watch": (bool, None),
-    "target_participants": (int, lambda v: 1 <= v <= 1_000_000),
-    "completion_code": (str, lambda v: bool(re.fullmatch(r"[A-Za-z0-9_-]{1,64}", v))),
-    "redirect_url": (str, lambda v: v.startswith(("https://", "http://"))),
-    "reservation_timeout_min": ((int, float), lambda v: 0 < v <= 7 * 24 * 60),
-    "max_video_failures": (int, lambda v: 0 <= v <= 100),
-    "max_joins_per_address": (int, lambda v: 0 <= v <= 1_000_000),
-    "join_window_hours": ((int, float), lambda v: 0 < v <= 24 * 366),
-    "allow_bots": (bool, None),
-    "desktop_only": (bool, None),
-    "min_viewport_width": (int, lambda v: 0 <= v <= 10000),
-    "min_viewport_height": (int, lambda v: 0 <= v <= 10000),
-    "streak_flag": (int, lambda v: 2 <= v <= 1000),
-    "dimensions": (list, lambda v: len(v) > 0 and all(d in DIMENSIONS for d in v) and len(set(v)) == len(v)),
-}
-_EXCLUSIONS: dict[str, tuple[type | tuple[type, ...], Any]] = {
-    "min_catch_accuracy": ((int, float), lambda v: 0 <= v <= 1),
-    "min_attention_accuracy": ((int, float), lambda v: 0 <= v <= 1),
-    "rt_floor_ms": ((int, float), lambda v: 0 <= v <= 600_000),
-    "max_speeder_fraction": ((int, float), lambda v: 0 <= v <= 1),
-    "require_complete": (bool, None),
-    "rt_origin": (str, lambda v: v in RT_ORIGINS),
-}
+# ------------------------------------------------------------------ the file format, declared once
+def _default(name: str) -> Any:
+    """StudyConfig's own default for ``name``: the dataclass is the one place defaults live."""
+    f = StudyConfig.__dataclass_fields__[name]
+    return f.default_factory() if callable(f.default_factory) else f.default
+
+
+_NAME = r"[A-Za-z0-9_.-]{1,64}"
+STUDY = Table({
+    "name": text(_default("name"), pattern=_NAME, pattern_doc="1 to 64 letters, digits, '_', '.' or '-'"),
+    "title": text(_default("title"), min_len=1, max_len=200),
+    "stimuli": text(_default("stimuli"), min_len=1, doc="the stimulus folder (relative to this file)"),
+    "dimensions": list_of(choice(DIMENSIONS), list(_default("dimensions")), min_len=1, unique=True),
+    "no_difference": flag(_default("no_difference")),
+    "trials_per_participant": integer(0, 10_000, _default("trials_per_participant")),
+    "trials_per_dimension": integer(0, 10_000, _default("trials_per_dimension")),
+    "practice_trials": integer(0, 100, _default("practice_trials")),
+    "practice_feedback": flag(_default("practice_feedback")),
+    "catch_trials": integer(0, 100, _default("catch_trials")),
+    "attention_trials": integer(0, 100, _default("attention_trials")),
+    "replay_limit": integer(0, 100, _default("replay_limit")),
+    "must_watch": flag(_default("must_watch")),
+    "target_participants": integer(1, 1_000_000, _default("target_participants")),
+    "completion_code": text(_default("completion_code"), pattern=r"[A-Za-z0-9_-]{1,64}",
+                            pattern_doc="1 to 64 letters, digits, '_' or '-'"),
+    "redirect_url": text(_default("redirect_url"), pattern=r"https?://\S+",
+                         pattern_doc="an http:// or https:// address"),
+    "reservation_timeout_min": number(0, 7 * 24 * 60, _default("reservation_timeout_min"), low_open=True),
+    "max_video_failures": integer(0, 100, _default("max_video_failures")),
+    "max_joins_per_address": integer(0, 1_000_000, _default("max_joins_per_address")),
+    "join_window_hours": number(0, 24 * 366, _default("join_window_hours"), low_open=True),
+    "allow_bots": flag(_default("allow_bots")),
+    "desktop_only": flag(_default("desktop_only")),
+    "min_viewport_width": integer(0, 10_000, _default("min_viewport_width")),
+    "min_viewport_height": integer(0, 10_000, _default("min_viewport_height")),
+    "streak_flag": integer(2, 1000, _default("streak_flag")),
+})
 MAX_TRUSTED_PROXIES = 10
-_SERVER: dict[str, tuple[type | tuple[type, ...], Any]] = {
-    "trusted_proxies": (int, lambda v: 0 <= v <= MAX_TRUSTED_PROXIES),
-}
-_TABLES = {"study", "texts", "options", "explanations", "exclusions", "server"}
-
-
-def _line_of(text: str | None, table: str | None, key: str) -> int | None:
-    """Best-effort line number of `key` inside `[table]` (or a dotted table) in the TOML text."""
-    if not text:
-        return None
-    current: str | None = None
-    for n, raw in enumerate(text.splitlines(), start=1):
-        line = raw.strip()
-        m = re.match(r"^\[+\s*([^\]]+?)\s*\]+", line)
-        if m:
-            current = m.group(1).replace('"', "")
-            if (table and current == f"{table}.{key}") or (table is None and current == key):
-                return n
-            continue
-        if re.match(rf'^"?{re.escape(key)}"?\s*=', line) and (table is None or current == table):
-            return n
-    return None
-
-
-class _Ctx:
-    def __init__(self, source: str, text: str | None) -> None:
-        self.source, self.text = source, text
-
-    def fail(self, table: str | None, key: str, cause: str) -> ConfigError:
-        line = _line_of(self.text, table, key)
-        where = f"{self.source}:{line}" if line else self.source
-        name = f"{table}.{key}" if table else key
-        return ConfigError(f"{where}: {name}: {cause}")
-
-
-def _check(ctx: _Ctx, table: str, key: str, value: Any, spec: tuple[Any, Any]) -> Any:
-    typ, ok = spec
-    types = typ if isinstance(typ, tuple) else (typ,)
-    if isinstance(value, bool) and bool not in types:
-        raise ctx.fail(table, key, f"expected {'/'.join(t.__name__ for t in types)}, got a boolean")
-    if not isinstance(value, types):
-        raise ctx.fail(table, key, f"expected {'/'.join(t.__name__ for t in types)}, got {type(value).__name__} {value!r}")
-    if ok is not None and not ok(value):
-        raise ctx.fail(table, key, f"value {value!r} is out of range or malformed")
-    return value
+SERVER = Table({"trusted_proxies": integer(0, MAX_TRUSTED_PROXIES, _default("trusted_proxies"))})
+TEXTS = Table({k: text(v, min_len=1, max_len=20_000) for k, v in DEFAULT_TEXTS.items()}, what="text")
+OPTIONS = Table({d: Table({side: text(label, min_len=1, max_len=200) for side, label in sides.items()})
+                 for d, sides in DEFAULT_OPTIONS.items()}, what="dimension")
+EXPLANATIONS = Table({d: text(v, min_len=1, max_len=2000) for d, v in DEFAULT_EXPLANATIONS.items()},
+                     what="dimension")
+STUDY_CONFIG = Table({"study": STUDY, "texts": TEXTS, "options": OPTIONS,
+                      "explanations": EXPLANATIONS, "exclusions": EXCLUSIONS, "server": SERVER},
+                     what="table")
+"""A study config file: every table, key, type, range and default (docs/study-config.md)."""
 
 
 def parse_config(data: Mapping[str, Any], *, source: str = "<config>", text: str | None = None,
                  base_dir: Path | None = None) -> StudyConfig:
     """Validate a parsed TOML mapping into a StudyConfig (unknown keys are errors: typos matter)."""
-    ctx = _Ctx(source, text)
-    for top in data:
-        if top not in _TABLES:
-            raise ctx.fail(None, str(top), f"unknown table; expected one of {', '.join(sorted(_TABLES))}")
-        if not isinstance(data[top], Mapping):
-            raise ctx.fail(None, str(top), "must be a table")
-    kw: dict[str, Any] = {}
-    study = data.get("study", {})
-    for key, value in study.items():
-        if key not in _SCALARS:
-            raise ctx.fail("study", key, f"unknown key; expected one of {', '.join(sorted(_SCALARS))}")
-        kw[key] = _check(ctx, "study", key, value, _SCALARS[key])
-    if "dimensions" in kw:
-        kw["dimensions"] = tuple(kw["dimensions"])
-    if "stimuli" in kw:
+    doc = TomlDoc(dict(data), TomlLines(text) if text else None, source)
+    return _build(STUDY_CONFIG.parse(data, doc, error=ConfigError), doc, base_dir)
+
+
+def _build(v: dict[str, Any], doc: TomlDoc, base_dir: Path | None) -> StudyConfig:
+    """A StudyConfig from checked values, with the rules between keys."""
+    kw = dict(v["study"])
+    kw["dimensions"] = tuple(kw["dimensions"])
+    if kw["stimuli"] is not None:
         p = Path(kw["stimuli"])
         kw["stimuli"] = p if p.is_absolute() or base_dir is None else (base_dir / p)
-    for k in ("reservation_timeout_min", "join_window_hours"):
-        if k in kw:
-            kw[k] = float(kw[k])
-    texts = dict(DEFAULT_TEXTS)
-    for key, value in data.get("texts", {}).items():
-        if key not in DEFAULT_TEXTS:
-            raise ctx.fail("texts", key, f"unknown text; expected one of {', '.join(DEFAULT_TEXTS)}")
-        texts[key] = _check(ctx, "texts", key, value, (str, lambda v: 0 < len(v) <= 20000))
-    kw["texts"] = texts
-    labels = {d: dict(v) for d, v in DEFAULT_OPTIONS.items()}
-    for dim, table in data.get("options", {}).items():
-        if dim not in DIMENSIONS:
-            raise ctx.fail("options", dim, f"unknown dimension; expected one of {', '.join(DIMENSIONS)}")
-        if not isinstance(table, Mapping):
-            raise ctx.fail("options", dim, "must be a table with keys plus and minus")
-        for k, v in table.items():
-            if k not in ("plus", "minus"):
-                raise ctx.fail(f"options.{dim}", k, "unknown key; expected plus or minus")
-            labels[dim][k] = _check(ctx, f"options.{dim}", k, v, (str, lambda s: 0 < len(s) <= 200))
-    kw["option_labels"] = labels
-    expl = dict(DEFAULT_EXPLANATIONS)
-    for dim, v in data.get("explanations", {}).items():
-        if dim not in DIMENSIONS:
-            raise ctx.fail("explanations", dim, f"unknown dimension; expected one of {', '.join(DIMENSIONS)}")
-        expl[dim] = _check(ctx, "explanations", dim, v, (str, lambda s: 0 < len(s) <= 2000))
-    kw["explanations"] = expl
-    ex: dict[str, Any] = {}
-    for key, value in data.get("exclusions", {}).items():
-        if key not in _EXCLUSIONS:
-            raise ctx.fail("exclusions", key, f"unknown rule; expected one of {', '.join(_EXCLUSIONS)}")
-        if key == "rt_origin" and isinstance(value, str) and value not in RT_ORIGINS:
-            raise ctx.fail("exclusions", key, f"unknown time origin {value!r}; expected one of "
-                           f"{', '.join(RT_ORIGINS)} (from playback end = rt_ms, from trial shown = rt_shown_ms)")
-        ex[key] = _check(ctx, "exclusions", key, value, _EXCLUSIONS[key])
-    for k in ("min_catch_accuracy", "min_attention_accuracy", "rt_floor_ms", "max_speeder_fraction"):
-        if k in ex:
-            ex[k] = float(ex[k])
-    kw["exclusions"] = Exclusions(**ex)
-    for key, value in data.get("server", {}).items():
-        if key not in _SERVER:
-            raise ctx.fail("server", key, f"unknown key; expected one of {', '.join(_SERVER)}")
-        kw[key] = _check(ctx, "server", key, value, _SERVER[key])
-    cfg = StudyConfig(source=source, **kw)
+    kw.update(v["server"])
+    cfg = StudyConfig(source=doc.file, texts=v["texts"], option_labels=v["options"],
+                      explanations=v["explanations"],
+                      exclusions=ExclusionRules(**v["exclusions"]), **kw)
     if cfg.trials_per_participant and cfg.trials_per_dimension:
-        raise ctx.fail("study", "trials_per_dimension",
-                       "set either trials_per_participant or trials_per_dimension, not both")
+        raise doc.error("set either trials_per_participant or trials_per_dimension, not both",
+                        "study", "trials_per_dimension", error=ConfigError)
     if cfg.catch_trials and not cfg.no_difference:
-        raise ctx.fail("study", "catch_trials",
-                       "catch trials need the 'no difference' option (set no_difference = true)")
+        raise doc.error("catch trials need the 'no difference' option (set no_difference = true)",
+                        "study", "catch_trials", error=ConfigError)
     return cfg
 
 
 def load_config(path: str | Path) -> StudyConfig:
     """Read and validate a study config TOML file; relative `stimuli` is relative to the file."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as e:
-        raise ConfigError(f"{p}: cannot read: {e.strerror or e}") from None
-    except UnicodeDecodeError as e:
-        raise ConfigError(f"{p}: not UTF-8 text ({e.reason} at byte {e.start})") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise ConfigError(f"{p}: invalid TOML: {e}") from None
-    return parse_config(data, source=str(p), text=text, base_dir=p.parent)
+    doc = read_toml(p, ConfigError)
+    return _build(STUDY_CONFIG.parse(doc.data, doc, error=ConfigError), doc, p.parent)
 
 
 def config_from(config: Mapping[str, Any] | str | Path | StudyConfig | None) -> StudyConfig:

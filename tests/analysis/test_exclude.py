@@ -76,11 +76,11 @@ def test_from_mapping_validates_names_and_ranges():
     assert (r.min_catch_accuracy, r.require_complete, r.rt_floor_ms) == (0.6, False, 500)
     with pytest.raises(ExclusionRulesError, match="unknown exclusion rule.*min_catch_acuracy"):
         ExclusionRules.from_mapping({"min_catch_acuracy": 0.5})
-    with pytest.raises(ExclusionRulesError, match="max_speeder_fraction must be between 0 and 1"):
+    with pytest.raises(ExclusionRulesError, match=r"max_speeder_fraction: must be a number in \[0, 1\], got 1.5"):
         ExclusionRules.from_mapping({"max_speeder_fraction": 1.5})
-    with pytest.raises(ExclusionRulesError, match="rt_floor_ms must be 0 or more"):
+    with pytest.raises(ExclusionRulesError, match=r"rt_floor_ms: must be a number in \[0, 600000\], got -1"):
         ExclusionRules.from_mapping({"rt_floor_ms": -1})
-    with pytest.raises(ExclusionRulesError, match="require_complete must be true or false"):
+    with pytest.raises(ExclusionRulesError, match="require_complete: must be true or false"):
         ExclusionRules.from_mapping({"require_complete": "yes"})
     with pytest.raises(ExclusionRulesError, match="must be a number"):
         ExclusionRules.from_mapping({"min_catch_accuracy": "high"})
@@ -97,14 +97,17 @@ def test_from_study_config_reads_only_the_exclusions_table(tmp_path):
     assert ExclusionRules.from_study_config(q) == ExclusionRules()
     bad = tmp_path / "bad.toml"
     bad.write_text("[exclusions\n")
-    with pytest.raises(ExclusionRulesError, match=r"bad\.toml: not valid TOML"):
+    with pytest.raises(ExclusionRulesError, match=r"bad\.toml:1: malformed TOML"):
         ExclusionRules.from_study_config(bad)
     wrong = tmp_path / "wrong.toml"
     wrong.write_text("[exclusions]\nmin_attention_accuracy = 2\n")
-    with pytest.raises(ExclusionRulesError, match=r"wrong\.toml \[exclusions\]: min_attention_accuracy"):
+    with pytest.raises(ExclusionRulesError, match=r"wrong\.toml:2: exclusions.min_attention_accuracy: must be a number in \[0, 1\], got 2"):
         ExclusionRules.from_study_config(wrong)
     with pytest.raises(ExclusionRulesError, match="not found"):
         ExclusionRules.from_study_config(tmp_path / "missing.toml")
+    # the same bound as the study app's config reader: one definition (EXCLUSIONS)
+    with pytest.raises(ExclusionRulesError, match=r"rt_floor_ms: must be a number in \[0, 600000\]"):
+        ExclusionRules.from_mapping({"rt_floor_ms": 800_000})
 
 
 def test_raw_export_frames_are_accepted(study):
@@ -178,11 +181,11 @@ def test_rt_origin_falls_back_loudly_without_rt_shown_ms():
 def test_rt_origin_is_validated(tmp_path):
     assert ExclusionRules.from_mapping({"rt_origin": "trial_shown"}).rt_origin == "trial_shown"
     assert ExclusionRules().rt_origin == "playback_end"
-    with pytest.raises(ExclusionRulesError, match="rt_origin must be one of playback_end, trial_shown .*'shown'"):
+    with pytest.raises(ExclusionRulesError, match="rt_origin: must be one of 'playback_end', 'trial_shown', got 'shown'"):
         ExclusionRules.from_mapping({"rt_origin": "shown"})
     with pytest.raises(ExclusionRulesError, match="rt_origin"):
         ExclusionRules(rt_origin="answer_enabled")
     p = tmp_path / "s.toml"
     p.write_text('[exclusions]\nrt_origin = 3\n')
-    with pytest.raises(ExclusionRulesError, match="rt_origin must be one of"):
+    with pytest.raises(ExclusionRulesError, match=r"s\.toml:2: exclusions.rt_origin: must be one of"):
         ExclusionRules.from_study_config(p)

@@ -110,13 +110,13 @@ def test_missing_or_shared_example_material_is_warned_or_refused(tmp_path: Path,
 
 
 @pytest.mark.parametrize("edit, line, message", [
-    (('magnitudes = [1.0, 0.5]', 'magnitudes = [1.0, 1.5]'), 5, "magnitudes"),
-    (('dimensions = ["oac", "spc"]', 'dimensions = ["oac", "speed"]'), 4, "unknown dimension 'speed'"),
-    (('scheme = "neutral_vs_modified"', 'scheme = "pairs"'), 3, "scheme must be one of"),
+    (('magnitudes = [1.0, 0.5]', 'magnitudes = [1.0, 1.5]'), 5, "magnitudes[1]: must be a number in (0, 1], got 1.5"),
+    (('dimensions = ["oac", "spc"]', 'dimensions = ["oac", "speed"]'), 4, "dimensions[1]: must be one of 'oac', 'spc', 'tmp', 'flt', 'pwr', 'rep', got 'speed'"),
+    (('scheme = "neutral_vs_modified"', 'scheme = "pairs"'), 3, "scheme: must be one of 'neutral_vs_modified', 'low_vs_high', got 'pairs'"),
     (('id = "g"', 'id = "g"\ncolour = 1'), 11, "unknown key 'colour'"),
-    (('[[bases]]', '[render]\nwidth = 161\n\n[[bases]]'), 10, "even integer"),
-    (('[[bases]]', '[[bases]]\nexpressivity = { spc = 3 }'), 10, "spc must be a number in"),
-    (('seed = 1', 'seed = "one"'), 2, "seed must be of type int"),
+    (('[[bases]]', '[render]\nwidth = 161\n\n[[bases]]'), 10, "render.width: must be even"),
+    (('[[bases]]', '[[bases]]\nexpressivity = { spc = 3 }'), 10, "bases[0].expressivity.spc: must be a number in [-1, 1], got 3"),
+    (('seed = 1', 'seed = "one"'), 2, "seed: must be an integer, got 'one'"),
     (('catch_per_base = 2', 'catch_per_base = = 2'), 6, "malformed TOML"),
 ])
 def test_bad_design_names_file_line_and_cause(tmp_path: Path, gesture_name: str,
@@ -135,7 +135,7 @@ def test_missing_bases_and_missing_utterance_file(tmp_path: Path) -> None:
     with pytest.raises(DesignError, match="at least one"):
         load_design(write_design(tmp_path / "a.toml", 'name = "x"\n'))
     p = write_design(tmp_path / "b.toml", '[[bases]]\nid = "u"\nutterance = "nope.xml"\n')
-    with pytest.raises(DesignError, match="utterance file not found") as exc:
+    with pytest.raises(DesignError, match=r"bases\[0\].utterance: file not found") as exc:
         load_design(p)
     assert exc.value.line == 3
 

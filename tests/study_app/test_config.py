@@ -60,28 +60,28 @@ def test_rt_origin_and_trusted_proxies_are_read(tmp_path: Path) -> None:
     cfg = load_config(write(tmp_path, '[exclusions]\nrt_origin = "trial_shown"\n[server]\ntrusted_proxies = 2\n'))
     assert cfg.exclusions.rt_origin == "trial_shown" and cfg.trusted_proxies == 2
     assert load_config(write(tmp_path, "")).trusted_proxies == 0  # default: X-Forwarded-For not believed
-    with pytest.raises(ConfigError, match=r":3: exclusions.rt_origin: unknown time origin 'shown'; expected one of "
-                                          r"playback_end, trial_shown"):
+    with pytest.raises(ConfigError, match=r":3: exclusions.rt_origin: must be one of 'playback_end', "
+                                          r"'trial_shown', got 'shown'"):
         load_config(write(tmp_path, '[exclusions]\nrt_floor_ms = 300\nrt_origin = "shown"\n'))
-    with pytest.raises(ConfigError, match=r":2: server.trusted_proxies: value 11 is out of range"):
+    with pytest.raises(ConfigError, match=r":2: server.trusted_proxies: must be an integer in \[0, 10\], got 11"):
         load_config(write(tmp_path, "[server]\ntrusted_proxies = 11\n"))
-    with pytest.raises(ConfigError, match=r"server.trusted_proxy: unknown key"):
+    with pytest.raises(ConfigError, match=r"server: unknown key 'trusted_proxy'; allowed: trusted_proxies"):
         load_config(write(tmp_path, "[server]\ntrusted_proxy = 1\n"))
 
 
 @pytest.mark.parametrize(("text", "line", "words"), [
     ('[study]\ntitle = "x"\nreplay_limit = -1\n', 3, "replay_limit"),
-    ('[study]\n\ntrials_per_participant = "ten"\n', 3, "expected int"),
+    ('[study]\n\ntrials_per_participant = "ten"\n', 3, "must be an integer in [0, 10000], got 'ten'"),
     ("[study]\nreplay_limt = 2\n", 2, "unknown key"),
     ("[exclusions]\nmin_catch_accuracy = 1.5\n", 2, "min_catch_accuracy"),
-    ('[options.spc]\nbigger = "x"\n', 2, "plus or minus"),
+    ('[options.spc]\nbigger = "x"\n', 2, "unknown key 'bigger'; allowed: plus, minus"),
     ("[optoins]\n", 1, "unknown table"),
-    ("[study]\nmust_watch = 1\n", 2, "expected bool"),
+    ("[study]\nmust_watch = 1\n", 2, "must be true or false, got 1"),
     ("[study]\nno_difference = false\ncatch_trials = 2\n", 3, "no difference"),
     ('[study]\nredirect_url = "ftp://x"\n', 2, "redirect_url"),
-    ("[study]\ndesktop_only = 1\n", 2, "study.desktop_only: expected bool"),
+    ("[study]\ndesktop_only = 1\n", 2, "study.desktop_only: must be true or false"),
     ("[study]\ntitle = \"x\"\nmin_viewport_width = -5\n", 3, "study.min_viewport_width"),
-    ("[study]\nmin_viewport_height = 720.5\n", 2, "study.min_viewport_height: expected int"),
+    ("[study]\nmin_viewport_height = 720.5\n", 2, "study.min_viewport_height: must be an integer in [0, 10000], got 720.5"),
 ])
 def test_errors_name_file_line_and_cause(tmp_path: Path, text: str, line: int, words: str) -> None:
     p = write(tmp_path, text)
@@ -94,12 +94,33 @@ def test_errors_name_file_line_and_cause(tmp_path: Path, text: str, line: int, w
 
 def test_invalid_toml_reports_parser_line(tmp_path: Path) -> None:
     p = write(tmp_path, '[study]\ntitle = "unterminated\n')
-    with pytest.raises(ConfigError, match=r"invalid TOML.*line 2"):
+    with pytest.raises(ConfigError, match=r"study\.toml:2: malformed TOML"):
         load_config(p)
 
 
+def test_exclusion_bounds_are_the_analysis_bounds(tmp_path: Path) -> None:
+    """One definition of [exclusions]: the app refuses exactly what the analysis refuses."""
+    from analysis.exclude import EXCLUSIONS, ExclusionRules, ExclusionRulesError
+
+    for value in (600_000, 600_001, -1, 0.5):
+        body = f"[exclusions]\nrt_floor_ms = {value}\n"
+        try:
+            ExclusionRules.from_mapping({"rt_floor_ms": value})
+            analysis_ok = True
+        except ExclusionRulesError:
+            analysis_ok = False
+        try:
+            load_config(write(tmp_path, body))
+            app_ok = True
+        except ConfigError:
+            app_ok = False
+        assert app_ok == analysis_ok, value
+    assert load_config(write(tmp_path, "")).exclusions == ExclusionRules()
+    assert set(EXCLUSIONS.fields) == set(ExclusionRules.__dataclass_fields__)
+
+
 def test_missing_file(tmp_path: Path) -> None:
-    with pytest.raises(ConfigError, match="cannot read"):
+    with pytest.raises(ConfigError, match=r"nope\.toml: file not found"):
         load_config(tmp_path / "nope.toml")
 
 
