@@ -16,6 +16,7 @@ key silently ignored is a study run with the wrong setting).
 
 from __future__ import annotations
 
+import difflib
 import math
 import re
 from collections.abc import Callable, Mapping
@@ -103,7 +104,11 @@ class Field:
                 word = f"non-empty {word}" if self.min_len == 1 else word
             return word
         if self.kind == "list":
-            inner = f" of {self.items.describe()}" if self.items is not None else ""
+            items = self.items
+            if isinstance(items, Field) and items.choices is not None:
+                inner = " of values from " + ", ".join(_fmt(c) for c in items.choices)
+            else:
+                inner = f" of {items.describe()}" if items is not None else ""
             size = ""
             if self.min_len and self.max_len is not None:
                 size = f" with {self.min_len} to {self.max_len} entries"
@@ -118,7 +123,8 @@ class Field:
                  error: type[InputError]) -> Any:
         """The checked value (floats for ``float``, a list for ``list``); else ``error``."""
         def fail(cause: str | None = None) -> InputError:
-            return doc.error(cause or f"must be {self.describe()}, got {value!r}", *path,
+            note = f" ({self.doc})" if self.doc else ""
+            return doc.error(cause or f"must be {self.describe()}, got {value!r}{note}", *path,
                              error=error)
 
         kind = self.kind
@@ -160,7 +166,10 @@ class Field:
                         raise fail(f"lists {v!r} twice")
                     seen.append(v)
         if self.choices is not None and value not in self.choices:
-            raise fail()
+            close = difflib.get_close_matches(value, [str(c) for c in self.choices], n=1) \
+                if isinstance(value, str) else []
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise fail(f"must be {self.describe()}, got {value!r}{hint}")
         if self.check is not None:
             problem = self.check(value)
             if problem:
@@ -186,7 +195,7 @@ class Table:
     doc: str = ""
 
     def describe(self) -> str:
-        return "a table"
+        return self.doc or "a table"
 
     def allowed(self) -> tuple[str, ...]:
         return (*self.fields, *(self.other_keys or ()))
@@ -216,7 +225,8 @@ class Table:
                 continue
             if isinstance(spec, Table):
                 if spec.required:
-                    raise doc.error(f"the table [{key}] is required", *path, key, error=error)
+                    raise doc.error(f"missing; it must be {spec.describe()}", *path, key,
+                                    error=error)
                 out[key] = spec.parse({}, doc, (*path, key), error)
             elif spec.required:
                 raise doc.error(f"missing; it must be {spec.describe()}", *path, key, error=error)
@@ -257,7 +267,7 @@ def text(default: Any = None, *, min_len: int | None = None, max_len: int | None
 def choice(choices: tuple[Any, ...] | list[Any], default: Any = None, *, doc: str = "") -> Field:
     """One of a fixed set of values (text or numbers)."""
     kinds = {type(c) for c in choices}
-    kind = "str" if kinds == {str} else "any"
+    kind = "str" if kinds == {str} else "int" if kinds == {int} else "any"
     return Field(kind, default, choices=tuple(choices), doc=doc)
 
 

@@ -16,6 +16,7 @@ from common.errors import InputError
 from common.spec import REQUIRED, Table, choice, flag, integer, list_of, number, text
 from common.tomlfile import TomlDoc, read_toml
 from synthesis.errors import SynthesisInputError
+from synthesis.expressivity import expressivity_table
 from synthesis.vocab import DIMENSION_DEFAULTS, DIMENSION_RANGES, DIMENSIONS
 
 from .render import RENDER_SPEC, RenderSettings
@@ -261,15 +262,13 @@ def _dimension_list(default: Any = None) -> Any:
     return list_of(choice(DIMENSIONS), default, min_len=1, unique=True)
 
 
-_EXPRESSIVITY = Table({d: number(lo, hi) for d, (lo, hi) in DIMENSION_RANGES.items()},
-                      what="dimension")
 _BASE_ID = r"[A-Za-z0-9_.]+"
 BASE = Table({
     "id": text(REQUIRED, pattern=_BASE_ID, pattern_doc="letters, digits, '_' or '.'"),
     "gesture": text(doc="a lexeme of the lexicon (`gesturelab lexicon`)"),
     "utterance": text(doc="an utterance file, relative to the design file"),
     "agent": text(doc="an agent file, relative to the design file"),
-    "expressivity": _EXPRESSIVITY,
+    "expressivity": expressivity_table(),
     "dimensions": _dimension_list(),
     "practice_only": flag(False),
 })

@@ -9,15 +9,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
-from .errors import SynthesisInputError, load_toml
-from .expressivity import Expressivity, check_value
+from common.spec import Table, choice, number, text
+from common.tomlfile import read_toml
+
+from .errors import SynthesisInputError
+from .expressivity import Expressivity, expressivity_table
 from .vocab import ARMS
 
 Vec3 = tuple[float, float, float]
-_TOP = {"agent", "expressivity", "spatial"}
-_AGENT = {"name", "handedness", "description", "profile"}
 _FACTORS = ("f_h", "f_v", "f_f")
 
 
@@ -45,62 +45,40 @@ def default_agent() -> Agent:
     return Agent()
 
 
+_CONTRACT_DOC = "contraction factors must be < 1: at 1 or more, spc = -1 would flip the space through the solar plexus"
+AGENT_FILE = Table({
+    "agent": Table({
+        "name": text(None, min_len=1),
+        "handedness": choice(ARMS, "right"),
+        "description": text(""),
+        "profile": text(None, min_len=1, doc="the mapping profile used when the caller names none"),
+    }),
+    "expressivity": expressivity_table(),
+    "spatial": Table({
+        "expand": Table({f: number(0, 2) for f in _FACTORS}, what="spatial factor"),
+        "contract": Table({f: number(0, 1, high_open=True, doc=_CONTRACT_DOC) for f in _FACTORS},
+                          what="spatial factor"),
+    }, what="spatial table"),
+}, what="section")
+"""An agent file (docs/model.md "Inputs", examples/agents/)."""
+
+
 def load_agent(path: str | Path) -> Agent:
-    """Read and check an agent TOML file (format: docs/model.md "Inputs", examples/agents/)."""
+    """Read and check an agent TOML file (format: :data:`AGENT_FILE`)."""
     p = Path(path)
-    data, lines, _ = load_toml(p)
-
-    def fail(cause: str, *where: Any) -> SynthesisInputError:
-        return SynthesisInputError(cause, p, lines.line(*where) or 1)
-
-    for k in data:
-        if k not in _TOP:
-            raise fail(f"unknown section or key {k!r}; expected {', '.join(sorted(_TOP))}", k)
-    meta = data.get("agent", {})
-    for k in meta:
-        if k not in _AGENT:
-            raise fail(f"unknown [agent] key {k!r}; expected {', '.join(sorted(_AGENT))}",
-                       "agent", k)
-    handed = meta.get("handedness", "right")
-    if handed not in ARMS:
-        raise fail(f"handedness must be 'right' or 'left', got {handed!r}", "agent", "handedness")
-    values: dict[str, float] = {}
-    for k, v in data.get("expressivity", {}).items():
-        try:
-            values[k] = check_value(k, v)
-        except ValueError as exc:
-            raise fail(str(exc), "expressivity", k) from None
-    spatial = data.get("spatial", {})
-    sides: dict[str, tuple[float | None, float | None, float | None]] = {}
-    for k in spatial:
-        if k not in ("expand", "contract"):
-            raise fail(f"unknown [spatial] table {k!r}; expected expand, contract", "spatial", k)
-    for side in ("expand", "contract"):
-        table = spatial.get(side, {})
-        for k in table:
-            if k not in _FACTORS:
-                raise fail(f"unknown spatial factor {k!r}; expected f_h, f_v, f_f",
-                           "spatial", side, k)
-        vals = []
-        for k in _FACTORS:
-            v = table.get(k)
-            if v is not None and (isinstance(v, bool) or not isinstance(v, int | float)
-                                  or not 0.0 <= v <= 2.0):
-                raise fail(f"spatial.{side}.{k} must be a number in [0, 2], got {v!r}",
-                           "spatial", side, k)
-            vals.append(None if v is None else float(v))
-        if side == "contract" and any(v is not None and v >= 1.0 for v in vals):
-            raise fail("contraction factors must be < 1 (spc = -1 would flip the space through "
-                       "the solar plexus)", "spatial", side)
-        sides[side] = (vals[0], vals[1], vals[2])
+    doc = read_toml(p, SynthesisInputError)
+    v = AGENT_FILE.parse(doc.data, doc, error=SynthesisInputError)
+    meta, spatial = v["agent"], v["spatial"]
+    sides = {side: tuple(spatial[side][f] for f in _FACTORS) for side in ("expand", "contract")}
+    values = {k: x for k, x in v["expressivity"].items() if x is not None}
     return Agent(
-        name=str(meta.get("name", p.stem)),
-        handedness=handed,
+        name=meta["name"] or p.stem,
+        handedness=meta["handedness"],
         expressivity=Expressivity.from_mapping(values),
-        expand=sides["expand"],
-        contract=sides["contract"],
-        description=str(meta.get("description", "")),
-        profile=meta.get("profile"),
+        expand=(sides["expand"][0], sides["expand"][1], sides["expand"][2]),
+        contract=(sides["contract"][0], sides["contract"][1], sides["contract"][2]),
+        description=meta["description"],
+        profile=meta["profile"],
         source=str(p),
     )
 

@@ -6,6 +6,8 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, fields, replace
 
+from common.spec import REQUIRED, Table, number
+
 from .vocab import DIMENSION_DEFAULTS, DIMENSION_RANGES, DIMENSIONS
 
 
@@ -23,6 +25,18 @@ def check_value(code: str, value: object) -> float:
     if math.isnan(v) or not lo <= v <= hi:
         raise ValueError(f"{code} = {value!r} is out of range; allowed range is [{lo:g}, {hi:g}]")
     return v
+
+
+def expressivity_table(*, required: bool = False) -> Table:
+    """The six dimensions as a file table (``oac = 0.6`` ...), each within its range.
+
+    Every file that sets expressivity (agent, presets, design bases) declares it with this, so the
+    codes and ranges of docs/reference.md are checked the same way everywhere; ``required``: all
+    six must be given (a preset), else any subset (an agent's or a base's overrides).
+    """
+    default = REQUIRED if required else None
+    return Table({d: number(lo, hi, default) for d, (lo, hi) in DIMENSION_RANGES.items()},
+                 what="dimension")
 
 
 @dataclass(frozen=True)

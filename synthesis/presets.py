@@ -6,15 +6,17 @@ can say which values it used and where they came from.
 
 from __future__ import annotations
 
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 from types import MappingProxyType
 
+from common.spec import Table, choice, text
+from common.tomlfile import read_toml
+
 from .errors import SynthesisInputError
-from .expressivity import Expressivity
+from .expressivity import Expressivity, expressivity_table
 from .vocab import DIMENSIONS
 
 PRESETS_FILE = Path(__file__).parent / "data" / "presets.toml"
@@ -31,30 +33,24 @@ class Preset:
         return Expressivity.from_mapping(self.values)
 
 
+PRESETS_FORMAT = Table(other=Table({
+    "source": choice(("paper", "gesturelab"), "gesturelab",
+                     doc="where the values come from: the 2005 paper or gesturelab's own choice"),
+    "description": text("", max_len=500),
+    **expressivity_table(required=True).fields,
+}), what="preset")
+"""A presets file: ``[name]`` tables with a source, a description and all six values."""
+
+
 @cache
 def load_presets(path: Path = PRESETS_FILE) -> Mapping[str, Preset]:
     """All presets of a presets file, validated (every code present and in range)."""
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise SynthesisInputError(f"malformed TOML: {exc}", file=str(path)) from None
-    out: dict[str, Preset] = {}
-    for name, table in data.items():
-        if not isinstance(table, dict):
-            raise SynthesisInputError(f"preset {name!r} must be a table", file=str(path))
-        extra = set(table) - set(DIMENSIONS) - {"source", "description"}
-        missing = set(DIMENSIONS) - set(table)
-        if extra or missing:
-            raise SynthesisInputError(
-                f"preset {name!r}: unknown keys {sorted(extra)} / missing codes {sorted(missing)}",
-                file=str(path))
-        try:
-            values = Expressivity.from_mapping({c: table[c] for c in DIMENSIONS}).as_dict()
-        except ValueError as exc:
-            raise SynthesisInputError(f"preset {name!r}: {exc}", file=str(path)) from None
-        out[name] = Preset(name, str(table.get("source", "gesturelab")),
-                           str(table.get("description", "")), MappingProxyType(values))
-    return MappingProxyType(out)
+    doc = read_toml(path, SynthesisInputError)
+    checked = PRESETS_FORMAT.parse(doc.data, doc, error=SynthesisInputError)
+    return MappingProxyType({
+        name: Preset(name, t["source"], t["description"],
+                     MappingProxyType({d: t[d] for d in DIMENSIONS}))
+        for name, t in checked.items()})
 
 
 def preset(name: str) -> Preset:

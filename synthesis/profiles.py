@@ -13,7 +13,10 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from .errors import SynthesisInputError, TomlLines, load_toml
+from common.spec import REQUIRED, Field, Table, choice, flag, integer, list_of, number, text
+from common.tomlfile import TomlDoc, read_toml
+
+from .errors import SynthesisInputError
 from .vocab import DIMENSION_RANGES, DIMENSIONS, HAND_SHAPES, PALM_ORIENTATIONS
 
 PROFILE_DIR = Path(__file__).parent / "data" / "profiles"
@@ -197,104 +200,89 @@ def load_profile(name_or_path: str | Path = "paper-2005") -> Profile:
     return _CACHE[key]
 
 
-def _constant(data: dict[str, Any], lines: TomlLines, path: Path, section: str, key: str,
-              ftype: Any, sources: dict[str, str]) -> Any:
-    table = data.get(section, {})
-    if key not in table:
-        raise SynthesisInputError(
-            f"[{section}] is missing the constant {key!r}", path, lines.line(section)
-        )
-    entry = table[key]
-    line = lines.line(section, key)
-    if not isinstance(entry, dict) or "value" not in entry or "source" not in entry:
-        raise SynthesisInputError(
-            f"{section}.{key} must be an inline table {{ value = ..., source = \"...\" }}", path, line
-        )
-    unknown = set(entry) - {"value", "source", "unit", "note"}
-    if unknown:
-        raise SynthesisInputError(f"{section}.{key}: unknown field(s) {sorted(unknown)}", path, line)
-    src = str(entry["source"])
-    if src.split(":", 1)[0].strip() not in SOURCES:
-        raise SynthesisInputError(
-            f"{section}.{key}: source must start with one of {', '.join(SOURCES)}, got {src!r}",
-            path, line,
-        )
-    sources[f"{section}.{key}"] = src
-    v = entry["value"]
-    try:
-        if ftype is bool:
-            if not isinstance(v, bool):
-                raise TypeError
-            return v
-        if ftype is str:
-            if not isinstance(v, str):
-                raise TypeError
-            return v
-        if ftype is int:
-            if isinstance(v, bool) or not isinstance(v, int):
-                raise TypeError
-            return v
-        if ftype == "vec3":
-            if not (isinstance(v, list) and len(v) == 3):
-                raise TypeError
-            vec = tuple(float(x) for x in v)
-            if not all(math.isfinite(x) for x in vec):
-                raise TypeError
-            return vec
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-            raise TypeError
-        out = float(v)
-        if (section, key) in _ANGLES:
-            out = math.radians(out)  # angles are written in degrees, used in radians
-        return out
-    except (TypeError, ValueError):
-        want = {"vec3": "a list of 3 numbers", bool: "true or false", str: "a string",
-                int: "an integer"}.get(ftype, "a finite number")
-        raise SynthesisInputError(f"{section}.{key}: value must be {want}, got {v!r}", path,
-                                  line) from None
+# ------------------------------------------------------------------ the file format, declared once
+def _source(v: str) -> str | None:
+    if v.split(":", 1)[0].strip() in SOURCES:
+        return None
+    return f"must start with one of {', '.join(SOURCES)} (then ': why'), got {v!r}"
+
+
+def _value_rule(section: str, name: str, ftype: Any) -> Field:
+    """The rule of one constant's ``value``: its type, and a range where the model needs one."""
+    special = _VALUE_RULES.get((section, name))
+    if special is not None:
+        return special
+    if "tuple" in str(ftype) or ftype == "Vec3":
+        return list_of(number(), REQUIRED, min_len=3, max_len=3)
+    return {"float": number(default=REQUIRED), "bool": flag(REQUIRED), "str": text(REQUIRED),
+            "int": integer(default=REQUIRED)}[str(ftype)]
+
+
+_VALUE_RULES: dict[tuple[str, str], Field] = {
+    ("body", "reach_fraction"): number(0, 1, REQUIRED, low_open=True,
+                                       doc="the fraction of the arm's length a wrist goal may reach"),
+    ("body", "rest_palm"): choice(PALM_ORIENTATIONS, REQUIRED),
+    ("body", "rest_hand"): choice(HAND_SHAPES, REQUIRED),
+}
+
+
+def _constant_rule(section: str, name: str, ftype: Any) -> Table:
+    return Table({"value": _value_rule(section, name, ftype),
+                  "source": Field("str", REQUIRED, check=_source,
+                                  doc="paper, engine, decision or measurement, then ': why'"),
+                  "unit": text(), "note": text()},
+                 required=True, doc='an inline table { value = ..., source = "..." }')
+
+
+def _claim_rule(nested: bool) -> Table:
+    fields_: dict[str, Field | Table] = {
+        "feature": text(REQUIRED, min_len=1),
+        "sign": choice((-1, 1), REQUIRED, doc="+1: the feature rises with the dimension"),
+        "min_relative_change": number(0, None, 0.0),
+        "monotone": flag(True),
+        "source": text(""),
+        "note": text(),
+        "sweep": list_of(number(), None, min_len=2, max_len=2, doc="[lo, hi] inside the dimension's range"),
+    }
+    if not nested:
+        fields_["also"] = list_of(_claim_rule(True), [])
+    return Table(fields_, what="claim field")
+
+
+PROFILE_FILE = Table({
+    "profile": Table({"name": text(None, min_len=1), "description": text("")}),
+    **{sec: Table({f.name: _constant_rule(sec, f.name, f.type) for f in fields(cls)},
+                  required=True, what="constant", doc=f"the [{sec}] table of constants")
+       for sec, cls in _SECTIONS.items()},
+    "claims": Table(other=_claim_rule(False), other_keys=DIMENSIONS, what="dimension"),
+}, what="section")
+"""A mapping profile file (docs/profiles.md): every section, constant, its value's type and its source."""
 
 
 def _parse(path: Path) -> Profile:
-    data, lines, _ = load_toml(path)
-    known = {"profile", "claims", *_SECTIONS}
-    for sec in data:
-        if sec not in known:
-            raise SynthesisInputError(
-                f"unknown section [{sec}]; expected {', '.join(sorted(known))}", path, lines.line(sec)
-            )
-    meta = data.get("profile", {})
+    doc = read_toml(path, SynthesisInputError)
+    v = PROFILE_FILE.parse(doc.data, doc, error=SynthesisInputError)
     sources: dict[str, str] = {}
     built: dict[str, Any] = {}
     for sec, cls in _SECTIONS.items():
-        table = data.get(sec)
-        if not isinstance(table, dict):
-            raise SynthesisInputError(f"missing section [{sec}]", path, 1)
-        names = {f.name for f in fields(cls)}
-        for k in table:
-            if k not in names:
-                raise SynthesisInputError(
-                    f"[{sec}] has unknown constant {k!r}; expected {', '.join(sorted(names))}",
-                    path, lines.line(sec, k),
-                )
-        kwargs = {}
-        for f in fields(cls):
-            ftype = "vec3" if "tuple" in str(f.type) or f.type == "Vec3" else {
-                "float": float, "bool": bool, "str": str, "int": int}[str(f.type)]
-            kwargs[f.name] = _constant(data, lines, path, sec, f.name, ftype, sources)
+        kwargs: dict[str, Any] = {}
+        for name, entry in v[sec].items():
+            sources[f"{sec}.{name}"] = entry["source"]
+            value = entry["value"]
+            if isinstance(value, list):
+                value = tuple(value)
+            elif (sec, name) in _ANGLES:
+                value = math.radians(value)  # angles are written in degrees, used in radians
+            kwargs[name] = value
         built[sec] = cls(**kwargs)
-    body: BodyParams = built["body"]
-    for attr, allowed in (("rest_palm", PALM_ORIENTATIONS), ("rest_hand", HAND_SHAPES)):
-        if getattr(body, attr) not in allowed:
-            raise SynthesisInputError(
-                f"body.{attr} must be one of {', '.join(allowed)}", path, lines.line("body", attr)
-            )
-    if not 0.0 < body.reach_fraction <= 1.0:
-        raise SynthesisInputError("body.reach_fraction must be in (0, 1]", path,
-                                  lines.line("body", "reach_fraction"))
-    claims = _parse_claims(data.get("claims", {}), lines, path)
+    claims = {dim: _claim(dim, raw, doc) for dim, raw in v["claims"].items()}
+    missing = [d for d in DIMENSIONS if d not in claims]
+    if missing:
+        raise doc.error(f"missing for {', '.join(missing)}", "claims", error=SynthesisInputError)
+    meta = v["profile"]
     return Profile(
-        name=str(meta.get("name", path.stem)),
-        description=str(meta.get("description", "")),
+        name=meta["name"] or path.stem,
+        description=meta["description"],
         claims=claims,
         path=str(path),
         sources=sources,
@@ -302,51 +290,13 @@ def _parse(path: Path) -> Profile:
     )
 
 
-def _claim(dim: str, raw: Any, lines: TomlLines, path: Path, *where: Any) -> Claim:
-    line = lines.line("claims", dim, *where)
-    if not isinstance(raw, dict):
-        raise SynthesisInputError(f"claims.{dim} must be a table", path, line)
-    allowed = {"feature", "sign", "min_relative_change", "monotone", "source", "also", "note",
-               "sweep"}
-    unknown = set(raw) - allowed
-    if unknown:
-        raise SynthesisInputError(f"claims.{dim}: unknown field(s) {sorted(unknown)}", path, line)
-    try:
-        feature = str(raw["feature"])
-        sign = int(raw["sign"])
-        mrc = float(raw.get("min_relative_change", 0.0))
-    except (KeyError, TypeError, ValueError) as exc:
-        raise SynthesisInputError(
-            f"claims.{dim} needs feature (string), sign (+1/-1) and min_relative_change: {exc}",
-            path, line,
-        ) from None
-    if sign not in (-1, 1):
-        raise SynthesisInputError(f"claims.{dim}.sign must be +1 or -1, got {sign}", path, line)
-    lo_hi = DIMENSION_RANGES[dim]
-    sweep = raw.get("sweep", list(lo_hi))
-    if not (isinstance(sweep, list) and len(sweep) == 2
-            and all(isinstance(v, int | float) and not isinstance(v, bool) for v in sweep)
-            and lo_hi[0] <= sweep[0] < sweep[1] <= lo_hi[1]):
-        raise SynthesisInputError(
-            f"claims.{dim}.sweep must be [lo, hi] inside [{lo_hi[0]:g}, {lo_hi[1]:g}]", path, line)
-    also = tuple(
-        _claim(dim, a, lines, path, "also") for a in raw.get("also", [])
-    ) if not where else ()
-    return Claim(dim, feature, sign, mrc, bool(raw.get("monotone", True)),
-                 str(raw.get("source", "")), also, (float(sweep[0]), float(sweep[1])))
-
-
-def _parse_claims(table: Any, lines: TomlLines, path: Path) -> dict[str, Claim]:
-    out: dict[str, Claim] = {}
-    for dim, raw in table.items():
-        if dim not in DIMENSIONS:
-            raise SynthesisInputError(
-                f"claims for unknown dimension {dim!r}; known: {', '.join(DIMENSIONS)}",
-                path, lines.line("claims", dim),
-            )
-        out[dim] = _claim(dim, raw, lines, path)
-    missing = [d for d in DIMENSIONS if d not in out]
-    if missing:
-        raise SynthesisInputError(f"[claims] missing for {', '.join(missing)}", path,
-                                  lines.line("claims") or 1)
-    return out
+def _claim(dim: str, raw: dict[str, Any], doc: TomlDoc, *where: Any) -> Claim:
+    """A checked claim table as a Claim; its sweep must lie inside the dimension's range."""
+    lo, hi = DIMENSION_RANGES[dim]
+    sweep = raw["sweep"] if raw["sweep"] is not None else [lo, hi]
+    if not lo <= sweep[0] < sweep[1] <= hi:
+        raise doc.error(f"must be [lo, hi] with lo < hi inside [{lo:g}, {hi:g}], got {sweep!r}",
+                        "claims", dim, *where, "sweep", error=SynthesisInputError)
+    also = tuple(_claim(dim, a, doc, "also", i) for i, a in enumerate(raw.get("also", [])))
+    return Claim(dim, raw["feature"], raw["sign"], raw["min_relative_change"], raw["monotone"],
+                 raw["source"], also, (float(sweep[0]), float(sweep[1])))

@@ -56,13 +56,14 @@ def _write(tmp_path: Path, text: str) -> Path:
 
 @pytest.mark.parametrize(("text", "line", "needle"), [
     ("[agent]\nname = 'x'\nhandedness = 'both'\n", 3, "handedness"),
-    ("[agent]\nname = 'x'\n[expressivity]\nspc = 1.5\n", 4, "spc = 1.5 is out of range"),
-    ("[expressivity]\noac = 0.5\nspeed = 1\n", 3, "unknown expressivity dimension 'speed'"),
+    ("[agent]\nname = 'x'\n[expressivity]\nspc = 1.5\n", 4, "expressivity.spc: must be a number in [-1, 1], got 1.5"),
+    ("[expressivity]\noac = 0.5\nspeed = 1\n", 3, "expressivity: unknown dimension 'speed'; allowed: oac, spc"),
     ("[spatial.expand]\nf_h = 5\n", 2, "must be a number in [0, 2]"),
     ("[spatial.expand]\nf_x = 1\n", 2, "unknown spatial factor 'f_x'"),
-    ("[agent]\nnam = 'x'\n", 2, "unknown [agent] key 'nam'"),
+    ("[agent]\nnam = 'x'\n", 2, "agent: unknown key 'nam'; allowed: name, handedness"),
     ("[agent\nname = 'x'\n", 1, "malformed TOML"),
-    ("[spatial.contract]\nf_h = 1.2\n", 1, "contraction factors must be < 1"),
+    ("[spatial.contract]\nf_h = 1.2\n", 2, "spatial.contract.f_h: must be a number in [0, 1), got 1.2 "
+                                        "(contraction factors must be < 1"),
 ])
 def test_agent_errors(tmp_path: Path, text: str, line: int, needle: str) -> None:
     f = _write(tmp_path, text)

@@ -62,3 +62,20 @@ def test_presets_command_lists_them_as_json_and_as_a_table() -> None:
     table = CliRunner().invoke(main, ["presets"])
     assert table.exit_code == 0 and all(name in table.output for name in load_presets())
     assert "presets" in CliRunner().invoke(main, ["--help"]).output
+
+
+@pytest.mark.parametrize(("body", "message"), [
+    ("[brisk]\noac = 1\nspc = 0\ntmp = 1\nflt = 0\npwr = 0\n", ":1: brisk.rep: missing; it must be a number in [-1, 1]"),
+    ("[brisk]\noac = 1\nspc = 0\ntmp = 3\nflt = 0\npwr = 0\nrep = 0\n", ":4: brisk.tmp: must be a number in [-1, 1], got 3"),
+    ("[brisk]\nsource = 'me'\n", ":2: brisk.source: must be one of 'paper', 'gesturelab', got 'me'"),
+    ("brisk = 1\n", ":1: brisk: must be a table, got 1"),
+])
+def test_a_bad_presets_file_names_preset_key_line_and_range(tmp_path, body, message):
+    from synthesis.errors import SynthesisInputError
+    from synthesis.presets import load_presets
+
+    p = tmp_path / "presets.toml"
+    p.write_text(body)
+    with pytest.raises(SynthesisInputError) as e:
+        load_presets(p)
+    assert str(e.value).startswith(f"{p}{message}"), str(e.value)

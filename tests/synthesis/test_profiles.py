@@ -79,20 +79,20 @@ def test_unknown_constant_and_bad_value(tmp_path: Path) -> None:
         load_profile(f)
     text = re.sub(r"fitts_b = \{ value = 0.1,", 'fitts_b = { value = "fast",', PAPER_TEXT)
     f = _write(tmp_path, text)
-    with pytest.raises(SynthesisInputError, match=rf":{_line_of(text, 'fitts_b =')}: .*finite number"):
+    with pytest.raises(SynthesisInputError, match=rf":{_line_of(text, 'fitts_b =')}: timing.fitts_b.value: must be a number, got 'fast'"):
         load_profile(f)
 
 
 def test_bad_source_kind_and_claims(tmp_path: Path) -> None:
     text = PAPER_TEXT.replace('source = "engine: Fitts intercept a"', 'source = "folklore"')
-    with pytest.raises(SynthesisInputError, match="source must start with one of"):
+    with pytest.raises(SynthesisInputError, match=r"\.source: must start with one of paper, engine, decision, measurement \(then ': why'\), got 'folklore'"):
         load_profile(_write(tmp_path, text))
     text = PAPER_TEXT.replace("[claims.rep]\nfeature", "[claims.rpe]\nfeature")
     with pytest.raises(SynthesisInputError, match="unknown dimension 'rpe'"):
         load_profile(_write(tmp_path, text))
     text = PAPER_TEXT.replace('[claims.rep]\nfeature = "n_strokes"\nsign = 1',
                               '[claims.rep]\nfeature = "n_strokes"\nsign = 2')
-    with pytest.raises(SynthesisInputError, match=r"sign must be \+1 or -1"):
+    with pytest.raises(SynthesisInputError, match=r"claims.rep.sign: must be one of -1, 1, got 2"):
         load_profile(_write(tmp_path, text))
 
 
