@@ -12,8 +12,10 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from common.vocabulary import DIMENSIONS
+
 from .load import ensure_loaded
-from .scoring import DIMENSIONS, outcome
+from .scoring import outcome
 
 BOOTSTRAP_COLUMNS = ("dimension", "criterion", "rate", "boot_low", "boot_high", "boot_se", "rounds")
 

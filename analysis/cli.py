@@ -16,7 +16,7 @@ from pathlib import Path
 import click
 import pandas as pd
 
-from .scoring import DIMENSIONS
+from common.vocabulary import DIMENSIONS, n_options
 
 NO_PARTICIPANT_EXIT = 3
 """`analyze` exit code when every participant was excluded (the report saying so is written)."""
@@ -110,7 +110,7 @@ def build_analyze_command(url_loader: Callable[[str], pd.DataFrame] | None = Non
                   help="Expected population recognition rate: X for every dimension, or CODE=X (repeatable).")
     @click.option("--dimensions", default=",".join(DIMENSIONS), show_default=True,
                   help="Comma-separated dimension codes tested (the Holm family).")
-    @click.option("--options", "n_options", default=13, show_default=True, type=click.IntRange(min=2),
+    @click.option("--options", "n_options", default=n_options(), show_default=True, type=click.IntRange(min=2),
                   help="Answer options per trial; chance = 1/options.")
     @click.option("--chance", callback=_chance_option, help="Chance level (overrides --options).")
     @click.option("--trials", default=4, show_default=True, type=click.IntRange(min=1),

@@ -15,8 +15,10 @@ import pandas as pd
 from scipy.stats import chi2_contingency
 from scipy.stats.contingency import association
 
+from common.vocabulary import DIMENSIONS
+
 from .load import ensure_loaded
-from .scoring import DIMENSIONS, NONE_LABEL
+from .scoring import NONE_LABEL
 
 LABELS: tuple[str, ...] = (*DIMENSIONS, NONE_LABEL)
 

@@ -27,8 +27,10 @@ from statsmodels.genmod.families import Binomial
 from statsmodels.genmod.generalized_linear_model import GLM
 from statsmodels.stats.inter_rater import fleiss_kappa
 
+from common.vocabulary import DIMENSIONS
+
 from .load import ensure_loaded
-from .scoring import DIMENSIONS, chance_per_trial
+from .scoring import chance_per_trial
 
 
 @dataclass(frozen=True)

@@ -43,15 +43,15 @@ RT_ORIGINS: dict[str, str] = {"playback_end": "rt_ms", "trial_shown": "rt_shown_
 """Speeder-rule time origin -> the export column it reads."""
 
 EXCLUSIONS = Table({
-    "min_catch_accuracy": number(0, 1, 0.5, doc="exclude a participant below this catch accuracy (0 = off)"),
-    "min_attention_accuracy": number(0, 1, 1.0, doc="the same for attention trials (0 = off)"),
+    "min_catch_accuracy": number(0, 1, 0.5, doc="exclude a participant below this catch accuracy; 0 = off"),
+    "min_attention_accuracy": number(0, 1, 1.0, doc="the same for attention trials; 0 = off"),
     # 10 minutes: no trial legitimately needs more before its answer, and a typo of seconds for
     # milliseconds (800000) is caught
     "rt_floor_ms": number(0, 600_000, 800.0, doc="a test trial answered faster is a speeder trial"),
     "max_speeder_fraction": number(0, 1, 0.25, doc="exclude above this fraction of speeder trials"),
     "require_complete": flag(True, doc="exclude participants who did not finish"),
     "rt_origin": choice(tuple(RT_ORIGINS), "playback_end",
-                        doc="speeder time from playback end (rt_ms) or from the trial shown (rt_shown_ms)"),
+                        doc="speeder time from playback end, rt_ms, or from the trial shown, rt_shown_ms"),
 }, what="exclusion rule")
 """The ``[exclusions]`` table of a study config: the one definition of its rules, ranges and
 defaults, used by the study app's config reader and by the analysis (docs/exclusions.md)."""

@@ -14,7 +14,7 @@ import pandas as pd
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from .scoring import DIMENSIONS
+from common.vocabulary import DIMENSIONS
 
 FIGURE_NAMES = ("recognition", "confusion", "magnitude", "rt")
 _TITLES = {

@@ -17,7 +17,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .scoring import DIMENSIONS, answer_labels, derive_correct
+from common.vocabulary import DIMENSIONS, n_options
+
+from .scoring import answer_labels, derive_correct
 
 REQUIRED_COLUMNS: tuple[str, ...] = (
     "participant_id", "external_id", "trial_index", "trial_id", "pair_id", "kind", "base",
@@ -193,7 +195,8 @@ def _unneutralise(v: object) -> object:
 def _infer_n_options(raw: pd.DataFrame) -> int:
     kind = _as_text(raw["kind"])
     resp = _as_text(raw["response_dimension"])
-    return 13 if bool((kind == "catch").any() or ((kind == "test") & (resp == "")).any()) else 12
+    with_none = bool((kind == "catch").any() or ((kind == "test") & (resp == "")).any())
+    return n_options(no_difference=with_none)
 
 
 def _validate(ck: _Checker) -> pd.DataFrame:

@@ -33,10 +33,12 @@ from statsmodels.genmod.cov_struct import Exchangeable
 from statsmodels.genmod.families import Binomial
 from statsmodels.genmod.generalized_estimating_equations import GEE
 
+from common.vocabulary import DIMENSIONS
+
 from .glmm import LaplaceGLMMResult, fit_laplace_glmm
 from .load import ensure_loaded
 from .recognition import check_chance
-from .scoring import DIMENSIONS, chance_per_trial
+from .scoring import chance_per_trial
 
 MODEL_COLUMNS = ("model", "term", "estimate", "std_error", "z", "p_value", "p_above_chance",
                  "ci_low", "ci_high", "rate", "rate_low", "rate_high")

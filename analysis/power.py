@@ -27,7 +27,8 @@ from scipy.optimize import brentq
 from scipy.special import expit, logit
 from scipy.stats import binom
 
-from .scoring import DIMENSIONS
+from common.vocabulary import DIMENSIONS, n_options
+
 from .simulate import marginal_rate
 
 POWER_COLUMNS = ("dimension", "rate", "chance", "trials_per_participant", "n_exact", "power_exact",
@@ -116,7 +117,7 @@ class PowerPlan:
 
 def plan_participants(
     rates: Mapping[str, float],
-    chance: float = 1 / 13,
+    chance: float = 1 / n_options(),
     trials: int = 4,
     alpha: float = 0.05,
     power: float = 0.8,

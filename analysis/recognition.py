@@ -17,8 +17,10 @@ from scipy.stats import binomtest
 from statsmodels.stats.multitest import multipletests
 from statsmodels.stats.proportion import proportion_confint
 
+from common.vocabulary import DIMENSIONS
+
 from .load import ensure_loaded
-from .scoring import CRITERIA, DIMENSIONS, chance_per_trial, outcome
+from .scoring import CRITERIA, chance_per_trial, outcome
 
 BY_COLUMNS: dict[str, str] = {
     "dimension": "true_dimension", "direction": "true_direction",

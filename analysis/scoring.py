@@ -1,7 +1,7 @@
 """Scoring criteria and chance levels, in one place so every table scores the same way.
 
-A forced-choice answer is an option "dimension + direction" (12 options) or, where the study offers
-it, "no difference" (13 options). Guessing uniformly over the options gives the chance levels used
+A forced-choice answer is an option "dimension + direction" (``n_options(no_difference=False)``,
+12 for six dimensions) or, where the study offers it, "no difference" (``n_options()``, 13). Guessing uniformly over the options gives the chance levels used
 throughout the package:
 
 * ``strict`` (dimension and direction right): ``1 / n_options``;
@@ -13,9 +13,6 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
-
-DIMENSIONS: tuple[str, ...] = ("oac", "spc", "tmp", "flt", "pwr", "rep")
-"""The six expressivity codes, in the order tables and figures list them."""
 
 CRITERIA: tuple[str, ...] = ("strict", "dimension", "direction")
 NONE_LABEL = "none"

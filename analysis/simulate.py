@@ -22,8 +22,9 @@ import numpy as np
 import pandas as pd
 from scipy.special import expit, logit
 
+from common.vocabulary import DIMENSIONS, n_options
+
 from .load import EXTENDED_COLUMNS, REQUIRED_COLUMNS
-from .scoring import DIMENSIONS
 
 EXPORT_COLUMNS: tuple[str, ...] = REQUIRED_COLUMNS + tuple(EXTENDED_COLUMNS)
 
@@ -131,7 +132,7 @@ def simulate_responses(spec: SimulationSpec | None = None, **overrides: Any) -> 
                 else:
                     answer = options[rng.integers(len(options))]
             elif kind == "catch":
-                answer = ("", 0) if rng.random() < 0.95 or not spec.no_difference else options[rng.integers(12)]
+                answer = ("", 0) if rng.random() < 0.95 or not spec.no_difference else options[rng.integers(n_options(no_difference=False))]
             elif kind == "attention":
                 answer = (exp_dim, exp_dir)
             else:

@@ -28,8 +28,9 @@ import numpy as np
 import pandas as pd
 from scipy.stats import binomtest
 
+from common.vocabulary import DIMENSIONS
+
 from .recognition import holm
-from .scoring import DIMENSIONS
 
 DEFAULT_MARGIN = 0.05
 """Allowed excess over chance (rates), pooled and per list; see the module doc."""

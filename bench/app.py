@@ -36,7 +36,7 @@ import requests
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-DIMS = ("oac", "spc", "tmp", "flt", "pwr", "rep")
+from common.vocabulary import DIMENSIONS as DIMS  # noqa: E402  (after the sys.path line)
 
 
 def free_port() -> int:

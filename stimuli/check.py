@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from synthesis.vocab import DIMENSION_RANGES
+from common.vocabulary import DIMENSION_RANGES
 
 from .cache import file_sha256
 from .encode import EncodeError, probe

@@ -15,9 +15,9 @@ from typing import Any, Literal, overload
 from common.errors import InputError
 from common.spec import REQUIRED, Table, choice, flag, integer, list_of, number, text
 from common.tomlfile import TomlDoc, read_toml
+from common.vocabulary import DIMENSION_DEFAULTS, DIMENSION_RANGES, DIMENSIONS
 from synthesis.errors import SynthesisInputError
 from synthesis.expressivity import expressivity_table
-from synthesis.vocab import DIMENSION_DEFAULTS, DIMENSION_RANGES, DIMENSIONS
 
 from .render import RENDER_SPEC, RenderSettings
 

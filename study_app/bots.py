@@ -16,7 +16,7 @@ from typing import Any
 
 import requests
 
-DIMENSIONS = ("oac", "spc", "tmp", "flt", "pwr", "rep")
+from common.vocabulary import DIMENSIONS
 
 
 class BotError(RuntimeError):

@@ -18,8 +18,7 @@ from analysis.exclude import EXCLUSIONS, ExclusionRules
 from common.errors import InputError
 from common.spec import Table, choice, flag, integer, list_of, number, text
 from common.tomlfile import TomlDoc, TomlLines, read_toml
-
-DIMENSIONS: tuple[str, ...] = ("oac", "spc", "tmp", "flt", "pwr", "rep")
+from common.vocabulary import DIMENSIONS
 
 # Plain words a non-expert understands: "in B compared to A, the movements are ..."
 DEFAULT_OPTIONS: dict[str, dict[str, str]] = {
@@ -77,6 +76,7 @@ class Option:
 # Keyboard shortcuts: top row = more (+1), home row = less (-1), in dimension order; n = no difference.
 PLUS_KEYS = "qwerty"
 MINUS_KEYS = "asdfgh"
+assert len(PLUS_KEYS) == len(MINUS_KEYS) == len(DIMENSIONS), "one key per dimension and direction"
 
 
 @dataclass(frozen=True)

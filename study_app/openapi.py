@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from common.vocabulary import DIMENSIONS
+
 from .schemas import REQUEST_SCHEMAS
 
 ERR = {"$ref": "#/components/schemas/Error"}
@@ -55,7 +57,7 @@ def openapi_document() -> dict[str, Any]:
                 "Error": {"type": "object", "required": ["error", "detail"],
                           "properties": {"error": {"type": "string"}, "detail": {"type": "string"}}},
                 "Option": {"type": "object", "properties": {
-                    "dimension": {"enum": ["oac", "spc", "tmp", "flt", "pwr", "rep", None]},
+                    "dimension": {"enum": [*DIMENSIONS, None]},
                     "direction": {"enum": [1, -1, None]},
                     "label": {"type": "string"}, "key": {"type": "string"}}},
                 "Clip": {"type": "object", "properties": {

@@ -6,28 +6,15 @@ what "fist" or "XCC" means. Values follow ``docs/reference.md``.
 
 from __future__ import annotations
 
-DIMENSIONS: tuple[str, ...] = ("oac", "spc", "tmp", "flt", "pwr", "rep")
-DIMENSION_NAMES: dict[str, str] = {
-    "oac": "overall activation",
-    "spc": "spatial extent",
-    "tmp": "temporal extent",
-    "flt": "fluidity",
-    "pwr": "power",
-    "rep": "repetition",
-}
-# Allowed closed ranges per dimension (docs/reference.md, "The six dimensions").
-DIMENSION_RANGES: dict[str, tuple[float, float]] = {
-    "oac": (0.0, 1.0),
-    "spc": (-1.0, 1.0),
-    "tmp": (-1.0, 1.0),
-    "flt": (-1.0, 1.0),
-    "pwr": (-1.0, 1.0),
-    "rep": (-1.0, 1.0),
-}
-# The value of the generic agent ("0 means generic"); oac = 1 gestures every tag.
-DIMENSION_DEFAULTS: dict[str, float] = {
-    "oac": 1.0, "spc": 0.0, "tmp": 0.0, "flt": 0.0, "pwr": 0.0, "rep": 0.0,
-}
+# The dimension codes, names, ranges and defaults are shared with every package: common.vocabulary.
+from common.vocabulary import (  # noqa: E402
+    DIMENSION_DEFAULTS,
+    DIMENSION_NAMES,
+    DIMENSION_RANGES,
+    DIMENSIONS,
+)
+
+__all__ = ["DIMENSIONS", "DIMENSION_NAMES", "DIMENSION_RANGES", "DIMENSION_DEFAULTS"]
 
 CATEGORIES: tuple[str, ...] = ("beat", "deictic", "iconic", "metaphoric", "emblem")
 SIDES: tuple[str, ...] = ("right", "left", "both")

@@ -185,7 +185,7 @@ def test_cli_errors_are_messages_not_tracebacks(export, tmp_path):
     badcfg = tmp_path / "cfg.toml"
     badcfg.write_text("[exclusions]\nmin_catch_accuracy = 7\n")
     r = run([str(csv), "-o", str(tmp_path / "o"), "--config", str(badcfg)])
-    assert r.exit_code == 1 and "min_catch_accuracy must be between 0 and 1" in r.output
+    assert r.exit_code == 1 and "exclusions.min_catch_accuracy: must be a number in [0, 1], got 7" in r.output
     r = run([str(csv), "-o", str(tmp_path / "o"), "--chance", "zero"])
     assert r.exit_code == 2 and "--chance" in r.output
 

@@ -1,0 +1,49 @@
+"""The names every package agrees on: dimension codes, their ranges, directions, trial kinds.
+
+Why here: the stimulus design, the manifest, the study app's options and export, and the analysis
+all speak of "spc up" or "a catch trial"; with one copy of each name they cannot drift (before,
+the six codes were typed out in six modules and "12 or 13 options" in four). Values follow
+docs/reference.md ("The six dimensions").
+"""
+
+from __future__ import annotations
+
+DIMENSIONS: tuple[str, ...] = ("oac", "spc", "tmp", "flt", "pwr", "rep")
+"""The six expressivity codes, in the order files, tables and figures list them."""
+
+DIMENSION_NAMES: dict[str, str] = {
+    "oac": "overall activation",
+    "spc": "spatial extent",
+    "tmp": "temporal extent",
+    "flt": "fluidity",
+    "pwr": "power",
+    "rep": "repetition",
+}
+DIMENSION_RANGES: dict[str, tuple[float, float]] = {
+    "oac": (0.0, 1.0),
+    "spc": (-1.0, 1.0),
+    "tmp": (-1.0, 1.0),
+    "flt": (-1.0, 1.0),
+    "pwr": (-1.0, 1.0),
+    "rep": (-1.0, 1.0),
+}
+"""Allowed closed ranges per dimension."""
+
+DIMENSION_DEFAULTS: dict[str, float] = {
+    "oac": 1.0, "spc": 0.0, "tmp": 0.0, "flt": 0.0, "pwr": 0.0, "rep": 0.0,
+}
+"""The generic agent ("0 means generic"; oac = 1 gestures every tag)."""
+
+DIRECTIONS: tuple[int, ...] = (1, -1)
+"""Direction of a change from clip A to clip B: +1 "more" (B higher), -1 "less"."""
+
+TRIAL_KINDS: tuple[str, ...] = ("test", "catch", "attention", "practice", "example")
+"""test: the measured trials; catch: both clips the same (the answer is "no difference");
+attention: an instructed answer; practice: before the test, with feedback; example: a worked
+example in the instructions (from held-out bases, never a test pair)."""
+
+
+def n_options(n_dimensions: int = len(DIMENSIONS), no_difference: bool = True) -> int:
+    """Answer options of a dimension-choice trial: a "more" and a "less" per dimension, plus
+    "no difference" where the study offers it (13 for the paper's six dimensions)."""
+    return 2 * n_dimensions + (1 if no_difference else 0)
