@@ -48,12 +48,26 @@ class UnknownLexemeError(KeyError, ValueError):
 
 @dataclass(frozen=True)
 class ArmPose:
-    """Where one arm's wrist goes and how the hand looks (cm, right-arm solar-plexus frame)."""
+    """Where one arm's wrist goes and how the hand looks (cm, right-arm solar-plexus frame).
 
-    position: Vec3
+    A pose is written as a McNeill sector or as an explicit position. A sector's centre depends on
+    the mapping profile (``spatial.z_factor_below``), which the lexicon does not know: it keeps
+    the sector names, and :meth:`centimetres` converts them where the profile is known.
+    """
+
+    position: Vec3 | None  # cm, when written as a position; None when written as a sector
     palm: str
     hand: str
     sector: tuple[str, str, str] | None = None  # the sector names, when given that way
+
+    def centimetres(self, z_factor_below: float) -> Vec3:
+        """The wrist position in cm: the sector's centre with the profile's depth factor below
+        the solar plexus, or the explicit position."""
+        if self.sector is not None:
+            return sector_centre(*self.sector, z_factor_below=z_factor_below)
+        if self.position is None:
+            raise ValueError("an arm pose needs a sector or a position")
+        return self.position
 
 
 @dataclass(frozen=True)
@@ -220,6 +234,7 @@ def _pose(raw: Mapping[str, Any], base: ArmPose | None, path: Path, lines: TomlL
     if has_sector and has_pos:
         raise _fail("give either sector or position, not both", path, lines, *where, "position")
     sector: tuple[str, str, str] | None = None
+    position: Vec3 | None = None  # a sector's centre is the profile's to decide (centimetres)
     if has_sector:
         s = raw["sector"]
         if not (isinstance(s, list) and len(s) == 3):
@@ -228,7 +243,6 @@ def _pose(raw: Mapping[str, Any], base: ArmPose | None, path: Path, lines: TomlL
         for name, table, axis in zip(s, (SECTOR_X, SECTOR_Y, SECTOR_Z), "XYZ", strict=True):
             _choice(name, table, f"{axis} sector", path, lines, *where, "sector")
         sector = (s[0], s[1], s[2])
-        position = sector_centre(*sector)
     elif has_pos:
         v = raw["position"]
         ok = isinstance(v, list) and len(v) == 3 and all(

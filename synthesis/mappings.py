@@ -122,7 +122,7 @@ class ResolvedKey:
 def resolve_pose(pose: ArmPose, fixed: frozenset[str], arm: str, spc: float, factors: Vec3,
                  profile: Profile) -> Vec3:
     """Sector/position (cm, right arm) -> spc-scaled, mirrored, world metres."""
-    p = scale_position(pose.position, spc, factors, fixed)
+    p = scale_position(pose.centimetres(profile.spatial.z_factor_below), spc, factors, fixed)
     return to_world(mirror(p, arm), profile.spatial.solar_plexus)
 
 

@@ -371,7 +371,8 @@ def place_all(requests: Sequence[GestureRequest], ctx: PlanContext,
         chosen: ScheduledGesture | None = None
         for assignment in options:
             candidate = place(request, assignment, ctx)
-            if _fit_on_all_arms(candidate, placed, last_on, ctx.timing):
+            fits, placed = _room_on_arms(candidate, placed, last_on, ctx.timing)
+            if fits:
                 chosen = candidate
                 break
         if chosen is None:
@@ -387,18 +388,20 @@ def place_all(requests: Sequence[GestureRequest], ctx: PlanContext,
     return tuple(placed), tuple(dropped)
 
 
-def _fit_on_all_arms(candidate: ScheduledGesture, placed: list[ScheduledGesture],
-                     last_on: Mapping[str, int], timing: MovementTiming) -> bool:
-    """True if ``candidate`` fits after the latest gesture of each of its arms; shortens those
-    gestures' repetitions in ``placed`` (the caller's working list) where that makes it fit."""
+def _room_on_arms(candidate: ScheduledGesture, placed: list[ScheduledGesture],
+                  last_on: Mapping[str, int],
+                  timing: MovementTiming) -> tuple[bool, list[ScheduledGesture]]:
+    """Whether ``candidate`` fits after the latest gesture of each of its arms, and the placed
+    gestures with the repetitions cut that made it fit (arm by arm, up to a failing arm)."""
+    kept_all = list(placed)
     for arm in candidate.arms:
         if arm not in last_on:
             continue
-        kept = make_room(placed[last_on[arm]], candidate, arm, timing)
+        kept = make_room(kept_all[last_on[arm]], candidate, arm, timing)
         if kept is None:
-            return False
-        placed[last_on[arm]] = kept
-    return True
+            return False, kept_all
+        kept_all[last_on[arm]] = kept
+    return True, kept_all
 
 
 def _conflict_message(candidate: ScheduledGesture, placed: Sequence[ScheduledGesture],

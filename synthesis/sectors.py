@@ -15,11 +15,12 @@ Vec3 = tuple[float, float, float]
 AXES: tuple[str, ...] = ("x", "y", "z")
 
 
-def sector_centre(x: str, y: str, z: str, z_factor_below: float = 0.5) -> Vec3:
+def sector_centre(x: str, y: str, z: str, z_factor_below: float) -> Vec3:
     """Centre (cm, right arm, solar-plexus frame) of the sector named by its X, Y, Z parts.
 
-    Depth is multiplied by ``z_factor_below`` where the Y centre lies below the solar plexus
-    (engine: the lower sectors are shallower, the hands stay closer to the body there).
+    Depth is multiplied by ``z_factor_below`` (the profile's ``spatial.z_factor_below``, 0.5 in
+    both shipped profiles) where the Y centre lies below the solar plexus (engine: the lower
+    sectors are shallower, the hands stay closer to the body there).
     """
     for name, table, axis in ((x, SECTOR_X, "X"), (y, SECTOR_Y, "Y"), (z, SECTOR_Z, "Z")):
         if name not in table:

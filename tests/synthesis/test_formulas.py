@@ -30,16 +30,17 @@ CONTRACT = (0.7, 0.25, 0.25)
 
 
 def test_sector_centres_from_the_engine_table() -> None:
-    assert sector_centre("XC", "YUpperC", "ZMiddle") == (-15.0, 20.0, 25.0)
-    assert sector_centre("XOppC", "YCC", "ZNear") == (20.0, 10.0, 15.0)
+    assert sector_centre("XC", "YUpperC", "ZMiddle", 0.5) == (-15.0, 20.0, 25.0)
+    assert sector_centre("XOppC", "YCC", "ZNear", 0.5) == (20.0, 10.0, 15.0)
     # below the solar plexus the depth is halved: ZFar 35 -> 17.5
-    assert sector_centre("XP", "YLowerP", "ZFar") == (-30.0, -10.0, 17.5)
-    assert sector_centre("XP", "YLowerC", "ZFar") == (-30.0, 0.0, 35.0)  # y = 0 is not below
+    assert sector_centre("XP", "YLowerP", "ZFar", 0.5) == (-30.0, -10.0, 17.5)
+    assert sector_centre("XP", "YLowerC", "ZFar", 0.5) == (-30.0, 0.0, 35.0)  # y = 0 is not below
+    assert sector_centre("XP", "YLowerP", "ZFar", 0.8) == (-30.0, -10.0, 28.0)
 
 
 def test_unknown_sector_names_the_axis_and_choices() -> None:
     with pytest.raises(ValueError, match="unknown Y sector 'YHigh'"):
-        sector_centre("XC", "YHigh", "ZNear")
+        sector_centre("XC", "YHigh", "ZNear", 0.5)
 
 
 def test_spc_scaling_matrix() -> None:

@@ -36,9 +36,12 @@ def test_shipped_lexicon_covers_the_model() -> None:
 def test_sector_keys_resolve_to_centres() -> None:
     beat = LEX["beat_down"]
     assert beat.keys[0].pose.sector == ("XC", "YUpperC", "ZMiddle")
-    assert beat.keys[0].pose.position == (-15.0, 20.0, 25.0)
+    assert beat.keys[0].pose.position is None  # the profile decides a sector's centre
+    assert beat.keys[0].pose.centimetres(0.5) == (-15.0, 20.0, 25.0)
     assert beat.keys[1].pose.palm == "inward"  # inherited from the previous key
-    assert LEX["point_self"].keys[-1].pose.position == (-4.0, 18.0, 12.0)  # explicit cm
+    explicit = LEX["point_self"].keys[-1].pose
+    assert explicit.position == (-4.0, 18.0, 12.0) and explicit.sector is None  # explicit cm
+    assert explicit.centimetres(0.1) == (-4.0, 18.0, 12.0)  # no sector, no depth factor
 
 
 def test_function_matching() -> None:

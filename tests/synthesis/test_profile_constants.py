@@ -5,6 +5,7 @@ with the literal values the code used to hold as defaults (reach 0.99, horizon x
 from __future__ import annotations
 
 import inspect
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -32,6 +33,7 @@ OLD_REACH, OLD_X = 0.99, 1.5  # the former defaults of ik/motion and of planner.
     (fitts.fitts_b, "b0"), (fitts.fitts_b, "k"), (fitts.fitts_b, "speed_scale"),
     (fitts.segment_duration, "a"), (fitts.segment_duration, "b"), (fitts.segment_duration, "min_movement_cm"),
     (sectors.swivel, "factor"), (sectors.swivel, "lo"), (sectors.swivel, "hi"),
+    (sectors.sector_centre, "z_factor_below"),
 ])
 def test_no_mapping_constant_is_a_default(func, name) -> None:  # type: ignore[no-untyped-def]
     assert inspect.signature(func).parameters[name].default is inspect.Parameter.empty
@@ -42,6 +44,24 @@ def test_shipped_profiles_hold_the_former_defaults(profile: str) -> None:
     p = load_profile(profile)
     assert p.body.reach_fraction == OLD_REACH
     assert p.repetition.horizon_x == OLD_X
+    assert p.spatial.z_factor_below == 0.5  # the former default of sectors.sector_centre
+
+
+def test_the_profile_sets_the_depth_of_sectors_below_the_solar_plexus() -> None:
+    """beat_both ends in YLowerP/ZMiddle (25 cm deep, below the solar plexus): its stroke-end
+    depth follows the profile's spatial.z_factor_below; its start (YCC, above) does not."""
+    prof = load_profile("paper-2005")
+    deeper = replace(prof, spatial=replace(prof.spatial, z_factor_below=0.8))
+    z0 = prof.spatial.solar_plexus[2]
+
+    def depth(profile: object, phase: str) -> float:
+        plan = plan_gesture("beat_both", profile=profile)  # type: ignore[arg-type]
+        return next(k.wrist[2] for k in plan.right if k.phase == phase)
+
+    assert depth(prof, "stroke_end") == pytest.approx(z0 + 0.25 * 0.5, abs=1e-12)
+    assert depth(deeper, "stroke_end") == pytest.approx(z0 + 0.25 * 0.8, abs=1e-12)
+    assert depth(deeper, "stroke_start") == depth(prof, "stroke_start") == \
+        pytest.approx(z0 + 0.25, abs=1e-12)
 
 
 def _same(a, b) -> None:  # type: ignore[no-untyped-def]

@@ -171,7 +171,8 @@ def test_fixed_features_unchanged_under_every_sweep(profile: str) -> None:
                 for arm, lk, pk in lexicon_key_pairs(plan, gesture):
                     pose = lk.pose_for("second" if gesture.side == "both" and arm == "left"
                                        else "main")
-                    unscaled = to_world(mirror(pose.position, arm), prof.spatial.solar_plexus)
+                    unscaled = to_world(mirror(pose.centimetres(prof.spatial.z_factor_below), arm),
+                                        prof.spatial.solar_plexus)
                     for axis_i, axis in enumerate("xyz"):
                         if axis in lk.fixed:
                             assert pk.wrist[axis_i] == pytest.approx(unscaled[axis_i], abs=1e-12)
