@@ -138,37 +138,38 @@ def _times_before(ready: float, durations: Sequence[float]) -> list[float]:
     return times[::-1]
 
 
-def _lay_transition(keys: _KeyList, tr: Transition, gestures: Sequence[ScheduledGesture],
-                    arm: str, maker: KeyMaker,
-                    styles: Mapping[int, KeyStyle]) -> tuple[float | None, float | None]:
-    """Lay the keys of one transition; returns (end of the gesture left, start of the one
-    approached), None where there is none."""
-    before = gestures[tr.before] if tr.before is not None else None
-    after = gestures[tr.after] if tr.after is not None else None
-    left_at: float | None = None
-    if tr.kind in ("to_rest", "rest"):
-        assert before is not None and tr.before is not None
-        t = tr.relax
-        for k, d in zip(before.retraction_keys(arm), tr.retraction, strict=False):
-            t += d
-            keys.add(maker.pose(t, k.wrist, k, "retraction", styles[tr.before], tr.before))
-        t += tr.retraction[-1]
-        keys.add(maker.rest(t, styles[tr.before], "rest", tr.before))
-        left_at = t
-    if tr.kind == "to_rest":
-        return left_at, None
-    assert after is not None and tr.after is not None
-    style = styles[tr.after]
-    if tr.kind in ("from_rest", "rest"):
-        start = tr.ready - sum(tr.preparation)
-        if left_at is None or start > left_at + EPS:
-            keys.add(maker.rest(start, style, "preparation", tr.after))
-        prep_keys = after.preparation_keys(arm)
-        for k, tk in zip(prep_keys, _times_before(tr.ready, tr.preparation[1:]), strict=True):
-            keys.add(maker.pose(tk, k.wrist, k, "preparation", style, tr.after))
-        return left_at, start
-    # joined / direct: no rest between; a direct transition lays neither gesture's keys
-    assert before is not None and tr.before is not None
+def _lay_to_rest(keys: _KeyList, g: ScheduledGesture, gi: int, tr: Transition, arm: str,
+                 maker: KeyMaker, style: KeyStyle) -> float:
+    """Retraction keys forwards from the relax time, then the rest key; returns its time."""
+    t = tr.relax
+    for k, d in zip(g.retraction_keys(arm), tr.retraction, strict=False):
+        t += d
+        keys.add(maker.pose(t, k.wrist, k, "retraction", style, gi))
+    t += tr.retraction[-1]
+    keys.add(maker.rest(t, style, "rest", gi))
+    return t
+
+
+def _lay_from_rest(keys: _KeyList, g: ScheduledGesture, gi: int, tr: Transition, arm: str,
+                   maker: KeyMaker, style: KeyStyle, at_rest_since: float | None) -> float:
+    """The rest key where the preparation starts, then the preparation keys backwards from the
+    ready time; returns the start. After a retraction the rest key is only laid if the arm
+    stays at rest for a while (``at_rest_since`` is when it got there)."""
+    start = tr.ready - sum(tr.preparation)
+    if at_rest_since is None or start > at_rest_since + EPS:
+        keys.add(maker.rest(start, style, "preparation", gi))
+    times = _times_before(tr.ready, tr.preparation[1:])
+    for k, tk in zip(g.preparation_keys(arm), times, strict=True):
+        keys.add(maker.pose(tk, k.wrist, k, "preparation", style, gi))
+    return start
+
+
+def _lay_joined(keys: _KeyList, tr: Transition, gestures: Sequence[ScheduledGesture], arm: str,
+                maker: KeyMaker, styles: Mapping[int, KeyStyle]) -> tuple[float, float]:
+    """The earlier gesture's retraction keys run into the later one's preparation keys (none of
+    them for a direct transition); returns (end of the retraction, start of the preparation)."""
+    assert tr.before is not None and tr.after is not None
+    before, after = gestures[tr.before], gestures[tr.after]
     joined = tr.kind == "joined"
     retraction_keys = before.retraction_keys(arm) if joined else ()
     prep_keys = after.preparation_keys(arm) if joined else ()
@@ -178,8 +179,26 @@ def _lay_transition(keys: _KeyList, tr: Transition, gestures: Sequence[Scheduled
         keys.add(maker.pose(t, k.wrist, k, "retraction", styles[tr.before], tr.before))
     times = _times_before(tr.ready, tr.joined[len(tr.joined) - len(prep_keys):])
     for k, tk in zip(prep_keys, times, strict=True):
-        keys.add(maker.pose(tk, k.wrist, k, "preparation", style, tr.after))
+        keys.add(maker.pose(tk, k.wrist, k, "preparation", styles[tr.after], tr.after))
     return t, (min(times) if times else t)
+
+
+def _lay_transition(keys: _KeyList, tr: Transition, gestures: Sequence[ScheduledGesture],
+                    arm: str, maker: KeyMaker,
+                    styles: Mapping[int, KeyStyle]) -> tuple[float | None, float | None]:
+    """Lay the keys of one transition; returns (end of the gesture left, start of the one
+    approached), None where there is none."""
+    if tr.kind in ("joined", "direct"):
+        return _lay_joined(keys, tr, gestures, arm, maker, styles)
+    left_at: float | None = None
+    if tr.before is not None:  # to_rest, rest
+        left_at = _lay_to_rest(keys, gestures[tr.before], tr.before, tr, arm, maker,
+                               styles[tr.before])
+    started_at: float | None = None
+    if tr.after is not None:  # from_rest, rest
+        started_at = _lay_from_rest(keys, gestures[tr.after], tr.after, tr, arm, maker,
+                                    styles[tr.after], left_at)
+    return left_at, started_at
 
 
 def _lay_strokes(keys: _KeyList, g: ScheduledGesture, gi: int, arm: str, ready: float,
