@@ -48,6 +48,7 @@ ARMS: tuple[str, str] = ("right", "left")
 
 
 def other_arm(arm: str) -> str:
+    """The arm that is not ``arm``."""
     return "left" if arm == "right" else "right"
 
 
@@ -62,6 +63,7 @@ class ArmAssignment:
     roles: tuple[str, ...]  # "main" | "second", one per arm
 
     def role(self, arm: str) -> str:
+        """Which of the lexicon's poses ``arm`` takes: the main one, or the second hand's."""
         return self.roles[self.arms.index(arm)]
 
 
@@ -323,17 +325,17 @@ def hold_split(before: ScheduledGesture, after: ScheduledGesture, arm: str,
     post = timing.post_stroke_hold(before.expressivity)
     pre = timing.pre_stroke_hold(after.expressivity)
 
-    def kept(hold: float) -> float:
+    def slack_share(hold: float) -> float:
         return slack * (hold / (post + pre) if post + pre > 0 else 0.5)
 
     if after.ready - before.relax >= need - EPS:
         ready = after.ready
     else:
-        ready = after.stroke_start - kept(pre)
+        ready = after.stroke_start - slack_share(pre)
     if ready - before.relax >= need - EPS:
         relax = before.relax
     else:
-        relax = before.last_stroke_end + kept(post)
+        relax = before.last_stroke_end + slack_share(post)
     return relax, ready
 
 

@@ -46,6 +46,7 @@ class KeyStyle:
 
 
 def key_style(e: Expressivity, profile: Profile) -> KeyStyle:
+    """Computed once per gesture and arm: every key of the gesture shares these values."""
     sp = profile.spatial
     tension, continuity, bias = tcb(e, profile)
     return KeyStyle(tension, continuity, bias,
