@@ -15,7 +15,8 @@ import pytest
 
 EXPECTED: dict[str, dict[str, str]] = json.loads(golden.DIGESTS.read_text())
 CASES = list(golden.cases())
-ANIMATE_EVERY = 9  # animate a ninth of the cases (all gestures and utterances appear)
+ANIMATE_EVERY = 7  # animate a seventh of the cases: coprime to the 18 (19) variants per gesture
+# (utterance) and agent, so every variant, gesture, utterance and agent is sampled
 
 
 def test_the_case_list_is_the_recorded_one() -> None:
