@@ -89,6 +89,17 @@ def _num(x: Any, digits: int | None) -> Any:
     return x
 
 
+def _portable(meta: dict[str, Any]) -> dict[str, Any]:
+    """The plan's meta without where the checkout lives: a source file relative to the repository."""
+    src = meta.get("source")
+    if isinstance(src, str) and Path(src).is_absolute():
+        try:
+            meta["source"] = Path(src).resolve().relative_to(ROOT).as_posix()
+        except ValueError:
+            pass
+    return meta
+
+
 def plan_canonical(plan: GesturePlan, digits: int | None = None) -> str:
     """Everything in a plan as JSON text; floats as repr (exact) or rounded to ``digits``."""
     body = {
@@ -97,7 +108,7 @@ def plan_canonical(plan: GesturePlan, digits: int | None = None) -> str:
                           k.tension, k.continuity, k.bias, k.phase, k.gesture_index]
                          for k in plan.track(arm)] for arm in ("right", "left")},
         "gestures": [g.as_dict() for g in plan.gestures],
-        "meta": dict(plan.meta),
+        "meta": _portable(dict(plan.meta)),
     }
     return json.dumps(_num(body, digits), sort_keys=True)
 
