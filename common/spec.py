@@ -54,8 +54,9 @@ class Field:
     bound numbers (closed unless ``low_open``/``high_open``) and ``min_len``/``max_len`` bound the
     length of text and lists; ``choices`` lists the allowed values; ``pattern`` is a full-match
     regular expression for text, ``pattern_doc`` the words that explain it; ``items`` checks each
-    element of a list; ``unique`` refuses repeated elements; ``check`` is a last rule that returns
-    an error text or None, for what the others cannot say.
+    element of a list, ``entries`` each position of a fixed-length list (``[X, Y, Z]`` sector
+    names: a different rule per place); ``unique`` refuses repeated elements; ``check`` is a last
+    rule that returns an error text or None, for what the others cannot say.
     """
 
     kind: str
@@ -73,6 +74,8 @@ class Field:
     unique: bool = False
     check: Callable[[Any], str | None] | None = None
     doc: str = ""
+    entries: tuple[Field, ...] | None = None
+    entry_names: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if self.kind not in _KIND_WORDS:
@@ -103,6 +106,9 @@ class Field:
             elif self.min_len:
                 word = f"non-empty {word}" if self.min_len == 1 else word
             return word
+        if self.kind == "list" and self.entries is not None:
+            names = self.entry_names or tuple(e.describe() for e in self.entries)
+            return "a list [" + ", ".join(names) + "]"
         if self.kind == "list":
             items = self.items
             if isinstance(items, Field) and items.choices is not None:
@@ -157,6 +163,11 @@ class Field:
             if (self.min_len is not None and len(value) < self.min_len) or (
                     self.max_len is not None and len(value) > self.max_len):
                 raise fail()
+            if self.entries is not None:
+                if len(value) != len(self.entries):
+                    raise fail()
+                value = [e.validate(v, doc, (*path, i), error)
+                         for i, (e, v) in enumerate(zip(self.entries, value, strict=True))]
             if self.items is not None:
                 value = [_check(self.items, v, doc, (*path, i), error) for i, v in enumerate(value)]
             if self.unique:
@@ -169,7 +180,8 @@ class Field:
             close = difflib.get_close_matches(value, [str(c) for c in self.choices], n=1) \
                 if isinstance(value, str) else []
             hint = f"; did you mean {close[0]!r}?" if close else ""
-            raise fail(f"must be {self.describe()}, got {value!r}{hint}")
+            note = f" ({self.doc})" if self.doc else ""
+            raise fail(f"must be {self.describe()}, got {value!r}{note}{hint}")
         if self.check is not None:
             problem = self.check(value)
             if problem:
@@ -184,7 +196,9 @@ class Table:
     ``fields`` are the known keys (each a :class:`Field` or a nested :class:`Table`); ``other``
     checks keys not in ``fields`` (a map such as ``tolerances = {name = number}``), whose names
     may be restricted to ``other_keys``; without ``other`` an unknown key is an error that lists
-    the allowed ones. ``what`` names a key of this table in messages ("rule", "dimension").
+    the allowed ones. ``what`` names a key of this table in messages ("rule", "dimension"). A
+    nested table absent from its parent reads as its defaults, or as None when ``optional``
+    (where "absent" means something, e.g. a key pose without a separate left-arm pose).
     """
 
     fields: Mapping[str, Field | Table] = field(default_factory=dict)
@@ -193,6 +207,7 @@ class Table:
     what: str = "key"
     required: bool = False
     doc: str = ""
+    optional: bool = False
 
     def describe(self) -> str:
         return self.doc or "a table"
@@ -227,7 +242,7 @@ class Table:
                 if spec.required:
                     raise doc.error(f"missing; it must be {spec.describe()}", *path, key,
                                     error=error)
-                out[key] = spec.parse({}, doc, (*path, key), error)
+                out[key] = None if spec.optional else spec.parse({}, doc, (*path, key), error)
             elif spec.required:
                 raise doc.error(f"missing; it must be {spec.describe()}", *path, key, error=error)
             else:
@@ -269,6 +284,13 @@ def choice(choices: tuple[Any, ...] | list[Any], default: Any = None, *, doc: st
     kinds = {type(c) for c in choices}
     kind = "str" if kinds == {str} else "int" if kinds == {int} else "any"
     return Field(kind, default, choices=tuple(choices), doc=doc)
+
+
+def tuple_of(*entries: Field, names: tuple[str, ...] = (), default: Any = None,
+             doc: str = "") -> Field:
+    """A fixed-length list whose i-th value follows ``entries[i]`` (e.g. ``[X, Y, Z]`` sectors);
+    ``names`` name the places in messages ("a list [X, Y, Z]")."""
+    return Field("list", default, entries=tuple(entries), entry_names=names, doc=doc)
 
 
 def list_of(items: Field | Table | None = None, default: Any = None, *, min_len: int | None = None,

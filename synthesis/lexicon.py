@@ -8,14 +8,16 @@ planner asks the lexicon which gesture realises a communicative function (``Lexi
 from __future__ import annotations
 
 import difflib
-import math
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
-from .errors import SynthesisInputError, TomlLines, load_toml
+from common.spec import REQUIRED, Field, Table, choice, integer, list_of, number, text, tuple_of
+from common.tomlfile import TomlDoc, read_toml
+
+from .errors import SynthesisInputError
 from .sectors import sector_centre
 from .vocab import (
     CATEGORIES,
@@ -32,9 +34,6 @@ from .vocab import (
 LEXICON_DIR = Path(__file__).parent / "data" / "lexicon"
 KEY_PHASES: tuple[str, ...] = ("preparation", "stroke_start", "stroke", "stroke_end", "retraction")
 _ORDER = {p: i for i, p in enumerate(KEY_PHASES)}
-_TOP_FIELDS = {"name", "category", "side", "functions", "description", "priority", "fixed", "key"}
-_KEY_FIELDS = {"phase", "sector", "position", "palm", "hand", "speed", "fixed", "left"}
-_LEFT_FIELDS = {"sector", "position", "palm", "hand"}
 
 Vec3 = tuple[float, float, float]
 
@@ -209,146 +208,103 @@ def load_lexicon(path: str | Path | None = None) -> Lexicon:
 
 
 def load_gesture_file(path: str | Path) -> Gesture:
-    """Parse and check one gesture file."""
+    """Parse and check one gesture file (format: :data:`GESTURE_FILE`)."""
     p = Path(path)
-    data, lines, _ = load_toml(p)
-    return _gesture(data, lines, p)
+    doc = read_toml(p, SynthesisInputError)
+    return _gesture(GESTURE_FILE.parse(doc.data, doc, error=SynthesisInputError), doc, p)
 
 
-def _fail(cause: str, path: Path, lines: TomlLines, *where: Any) -> SynthesisInputError:
-    return SynthesisInputError(cause, path, lines.line(*where) or 1)
+# ------------------------------------------------------------------ the file format, declared once
+_POSE: dict[str, Field | Table] = {
+    "sector": tuple_of(choice(tuple(SECTOR_X), doc="an X sector"),
+                       choice(tuple(SECTOR_Y), doc="a Y sector"),
+                       choice(tuple(SECTOR_Z), doc="a Z sector"),
+                       names=("X", "Y", "Z"), doc="McNeill sector names"),
+    "position": tuple_of(*(number(-120, 120, doc="cm from the solar plexus; farther is out of reach")
+                           for _ in range(3)), names=("x", "y", "z"), doc="cm from the solar plexus"),
+    "palm": choice(PALM_ORIENTATIONS),
+    "hand": choice(HAND_SHAPES),
+}
+_FIXED = list_of(choice(FIXABLE_FEATURES), [], doc="features the expressivity must not change")
+KEY = Table({
+    "phase": choice(KEY_PHASES, REQUIRED),
+    **_POSE,
+    "speed": choice(tuple(SPEEDS), "normal"),
+    "fixed": _FIXED,
+    "left": Table(_POSE, optional=True, what="left-arm field",
+                  doc="the left arm's pose of a two-handed key (unset fields: this key's)"),
+}, what="key field")
+GESTURE_FILE = Table({
+    "name": text(REQUIRED, pattern=r"[A-Za-z0-9_-]+", pattern_doc="letters, digits, '_' or '-'"),
+    "category": choice(CATEGORIES, REQUIRED),
+    "side": choice(SIDES, REQUIRED),
+    "functions": list_of(text(min_len=1), REQUIRED, min_len=1,
+                         doc="communicative functions the gesture realises"),
+    "description": text(""),
+    "priority": integer(None, None, 0),
+    "fixed": _FIXED,
+    "key": list_of(KEY, REQUIRED, min_len=1, doc="[[key]] tables, in phase order"),
+}, what="field")
+"""A gesture file (docs/lexicon-format.md): its fields and the fields of each ``[[key]]``."""
 
 
-def _choice(value: Any, allowed: Any, what: str, path: Path, lines: TomlLines, *where: Any) -> str:
-    if not isinstance(value, str) or value not in allowed:
-        close = difflib.get_close_matches(str(value), list(allowed), n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
-        raise _fail(f"{what} must be one of {', '.join(allowed)}; got {value!r}{hint}",
-                    path, lines, *where)
-    return value
-
-
-def _pose(raw: Mapping[str, Any], base: ArmPose | None, path: Path, lines: TomlLines,
+def _pose(raw: Mapping[str, Any], base: ArmPose | None, fail: Any,
           where: tuple[Any, ...]) -> ArmPose:
-    has_sector, has_pos = "sector" in raw, "position" in raw
-    if has_sector and has_pos:
-        raise _fail("give either sector or position, not both", path, lines, *where, "position")
-    sector: tuple[str, str, str] | None = None
-    position: Vec3 | None = None  # a sector's centre is the profile's to decide (centimetres)
-    if has_sector:
-        s = raw["sector"]
-        if not (isinstance(s, list) and len(s) == 3):
-            raise _fail("sector must be a list [X, Y, Z] of sector names", path, lines, *where,
-                        "sector")
-        for name, table, axis in zip(s, (SECTOR_X, SECTOR_Y, SECTOR_Z), "XYZ", strict=True):
-            _choice(name, table, f"{axis} sector", path, lines, *where, "sector")
-        sector = (s[0], s[1], s[2])
-    elif has_pos:
-        v = raw["position"]
-        ok = isinstance(v, list) and len(v) == 3 and all(
-            isinstance(c, int | float) and not isinstance(c, bool) and math.isfinite(c) for c in v
-        )
-        if not ok:
-            raise _fail("position must be a list of 3 numbers (cm from the solar plexus)", path,
-                        lines, *where, "position")
-        if max(abs(c) for c in v) > 120:
-            raise _fail(f"position {v} is more than 120 cm from the solar plexus: out of reach",
-                        path, lines, *where, "position")
-        position = (float(v[0]), float(v[1]), float(v[2]))
+    """A checked pose table as an ArmPose; a field it does not set comes from ``base``."""
+    sector, position = raw["sector"], raw["position"]
+    if sector is not None and position is not None:
+        raise fail("give either sector or position, not both", *where, "position")
+    if sector is not None:
+        pose_at: tuple[Vec3 | None, tuple[str, str, str] | None] = (None, (sector[0], sector[1], sector[2]))
+    elif position is not None:  # a sector's centre is the profile's to decide (centimetres)
+        pose_at = ((position[0], position[1], position[2]), None)
     elif base is not None:
-        position, sector = base.position, base.sector
+        pose_at = (base.position, base.sector)
     else:
-        raise _fail("key needs a sector = [X, Y, Z] or a position = [x, y, z]", path, lines, *where)
-    if "palm" in raw:
-        palm = _choice(raw["palm"], PALM_ORIENTATIONS, "palm", path, lines, *where, "palm")
-    elif base is not None:
-        palm = base.palm
-    else:
-        raise _fail("key needs a palm orientation", path, lines, *where)
-    if "hand" in raw:
-        hand = _choice(raw["hand"], HAND_SHAPES, "hand", path, lines, *where, "hand")
-    elif base is not None:
-        hand = base.hand
-    else:
-        raise _fail("key needs a hand shape", path, lines, *where)
-    return ArmPose(position, palm, hand, sector)
+        raise fail("key needs a sector = [X, Y, Z] or a position = [x, y, z]", *where)
+    shape = {}
+    for field, what in (("palm", "a palm orientation"), ("hand", "a hand shape")):
+        if raw[field] is not None:
+            shape[field] = raw[field]
+        elif base is not None:
+            shape[field] = getattr(base, field)
+        else:
+            raise fail(f"key needs {what}", *where)
+    return ArmPose(pose_at[0], shape["palm"], shape["hand"], pose_at[1])
 
 
-def _fixed(value: Any, path: Path, lines: TomlLines, *where: Any) -> frozenset[str]:
-    if not isinstance(value, list):
-        raise _fail(f"fixed must be a list drawn from {', '.join(FIXABLE_FEATURES)}", path, lines,
-                    *where)
-    for v in value:
-        _choice(v, FIXABLE_FEATURES, "fixed feature", path, lines, *where)
-    return frozenset(value)
+def _gesture(v: dict[str, Any], doc: TomlDoc, path: Path) -> Gesture:
+    """A Gesture from checked values: inheritance between keys, phase order, the two-handed rule."""
+    def fail(cause: str, *where: Any) -> SynthesisInputError:
+        err = doc.error(cause, *where, error=SynthesisInputError)
+        assert isinstance(err, SynthesisInputError)
+        return err
 
-
-def _gesture(data: dict[str, Any], lines: TomlLines, path: Path) -> Gesture:
-    for k in data:
-        if k not in _TOP_FIELDS:
-            raise _fail(f"unknown field {k!r}; expected {', '.join(sorted(_TOP_FIELDS))}", path,
-                        lines, k)
-    for k in ("name", "category", "side", "functions", "key"):
-        if k not in data:
-            raise SynthesisInputError(f"missing required field {k!r}", path, 1)
-    name = data["name"]
-    if not isinstance(name, str) or not name.replace("_", "").replace("-", "").isalnum():
-        raise _fail(f"name must be letters, digits, '_' or '-'; got {name!r}", path, lines, "name")
-    category = _choice(data["category"], CATEGORIES, "category", path, lines, "category")
-    side = _choice(data["side"], SIDES, "side", path, lines, "side")
-    funcs = data["functions"]
-    if not (isinstance(funcs, list) and funcs and all(isinstance(f, str) and f for f in funcs)):
-        raise _fail("functions must be a non-empty list of strings", path, lines, "functions")
-    priority = data.get("priority", 0)
-    if isinstance(priority, bool) or not isinstance(priority, int):
-        raise _fail("priority must be an integer", path, lines, "priority")
-    description = data.get("description", "")
-    if not isinstance(description, str):
-        raise _fail("description must be a string", path, lines, "description")
-    common_fixed = _fixed(data.get("fixed", []), path, lines, "fixed")
-    raw_keys = data["key"]
-    if not isinstance(raw_keys, list) or not raw_keys:
-        raise _fail("a gesture needs [[key]] tables", path, lines, "key")
+    common_fixed = frozenset(v["fixed"])
     keys: list[KeyPose] = []
     prev: KeyPose | None = None
-    for i, rk in enumerate(raw_keys):
+    for i, rk in enumerate(v["key"]):
         where = ("key", i)
-        if not isinstance(rk, dict):
-            raise _fail("each key must be a table", path, lines, *where)
-        for k in rk:
-            if k not in _KEY_FIELDS:
-                raise _fail(f"unknown key field {k!r}; expected {', '.join(sorted(_KEY_FIELDS))}",
-                            path, lines, *where, k)
-        if "phase" not in rk:
-            raise _fail("key needs a phase", path, lines, *where)
-        phase = _choice(rk["phase"], KEY_PHASES, "phase", path, lines, *where, "phase")
+        phase = rk["phase"]
         # A key inherits the previous key's pose fields it does not set (one holds its hand shape).
-        pose = _pose(rk, prev.pose if prev else None, path, lines, where)
-        speed = _choice(rk.get("speed", "normal"), SPEEDS, "speed", path, lines, *where, "speed")
-        fixed = common_fixed | _fixed(rk.get("fixed", []), path, lines, *where, "fixed")
+        pose = _pose(rk, prev.pose if prev else None, fail, where)
         left: ArmPose | None = None
-        if "left" in rk:
-            if side != "both":
-                raise _fail("[key.left] is only allowed in two-handed gestures (side = \"both\")",
-                            path, lines, *where, "left")
-            lraw = rk["left"]
-            if not isinstance(lraw, dict):
-                raise _fail("left must be a table", path, lines, *where, "left")
-            for k in lraw:
-                if k not in _LEFT_FIELDS:
-                    raise _fail(f"unknown left field {k!r}; expected "
-                                f"{', '.join(sorted(_LEFT_FIELDS))}", path, lines, *where, "left", k)
-            left = _pose(lraw, pose, path, lines, (*where, "left"))  # unset fields: this key's
-        key = KeyPose(phase, pose, speed, fixed, left, lines.line(*where))
+        if rk["left"] is not None:
+            if v["side"] != "both":
+                raise fail("[key.left] is only allowed in two-handed gestures (side = \"both\")",
+                           *where, "left")
+            left = _pose(rk["left"], pose, fail, (*where, "left"))  # unset fields: this key's
+        key = KeyPose(phase, pose, rk["speed"], common_fixed | frozenset(rk["fixed"]), left,
+                      doc.line(*where))
         if prev is not None and (_ORDER[phase] < _ORDER[prev.phase] or (
                 phase == prev.phase and phase in ("stroke_start", "stroke_end"))):
-            raise _fail(f"phase {phase!r} cannot follow {prev.phase!r}; order is "
-                        + " < ".join(KEY_PHASES), path, lines, *where, "phase")
+            raise fail(f"phase {phase!r} cannot follow {prev.phase!r}; order is "
+                       + " < ".join(KEY_PHASES), *where, "phase")
         keys.append(key)
         prev = key
     phases = [k.phase for k in keys]
     for needed in ("stroke_start", "stroke_end"):
         if needed not in phases:
-            raise _fail(f"gesture needs exactly one {needed} key", path, lines, "key",
-                        len(keys) - 1)
-    return Gesture(name, category, side, tuple(funcs), tuple(keys), description, priority, str(path))
+            raise fail(f"gesture needs exactly one {needed} key", "key", len(keys) - 1)
+    return Gesture(v["name"], v["category"], v["side"], tuple(v["functions"]), tuple(keys),
+                   v["description"], v["priority"], str(path))

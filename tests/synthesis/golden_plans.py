@@ -92,11 +92,8 @@ def _num(x: Any, digits: int | None) -> Any:
 def _portable(meta: dict[str, Any]) -> dict[str, Any]:
     """The plan's meta without where the checkout lives: a source file relative to the repository."""
     src = meta.get("source")
-    if isinstance(src, str) and Path(src).is_absolute():
-        try:
-            meta["source"] = Path(src).resolve().relative_to(ROOT).as_posix()
-        except ValueError:
-            pass
+    if isinstance(src, str) and Path(src).resolve().is_relative_to(ROOT):
+        meta["source"] = Path(src).resolve().relative_to(ROOT).as_posix()
     return meta
 
 

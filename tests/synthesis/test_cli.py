@@ -35,7 +35,7 @@ def test_lexicon_check(tmp_path: Path) -> None:
     bad.write_text(good.read_text().replace('category = "beat"', 'category = "bat"'))
     r = run("lexicon", "--check", str(bad))
     assert r.exit_code == 1
-    assert f"{bad}:3: category must be one of" in r.output
+    assert f"{bad}:3: category: must be one of" in r.output
     assert "Traceback" not in r.output
 
 

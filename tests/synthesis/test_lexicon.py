@@ -95,19 +95,19 @@ def test_good_file_loads(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize(("old", "new", "line", "needle"), [
-    ('category = "beat"', 'category = "bet"', 2, "category must be one of"),
-    ('side = "right"', 'side = "middle"', 3, "side must be one of"),
-    ('palm = "down"', 'palm = "sideways"', 9, "palm must be one of"),
-    ('hand = "open"', 'hand = "claw"', 10, "hand must be one of"),
-    ('sector = ["XC", "YLowerC", "ZNear"]', 'sector = ["XC", "YLow", "ZNear"]', 14, "Y sector"),
-    ('sector = ["XC", "YLowerC", "ZNear"]', 'sector = ["XC", "YLowerC"]', 14, "sector must be a list"),
+    ('category = "beat"', 'category = "bet"', 2, "category: must be one of"),
+    ('side = "right"', 'side = "middle"', 3, "side: must be one of"),
+    ('palm = "down"', 'palm = "sideways"', 9, "key[0].palm: must be one of"),
+    ('hand = "open"', 'hand = "claw"', 10, "key[0].hand: must be one of"),
+    ('sector = ["XC", "YLowerC", "ZNear"]', 'sector = ["XC", "YLow", "ZNear"]', 14, "key[1].sector[1]: must be one of 'YUpperEP'"),
+    ('sector = ["XC", "YLowerC", "ZNear"]', 'sector = ["XC", "YLowerC"]', 14, "key[1].sector: must be a list [X, Y, Z]"),
     ('phase = "stroke_end"', 'phase = "stroke_start"', 13, "cannot follow"),
-    ('phase = "stroke_end"', 'phase = "stroke_end"\nspeed = "warp"', 14, "speed must be one of"),
-    ('phase = "stroke_end"', 'phase = "stroke_end"\nfixed = ["colour"]', 14, "fixed feature"),
+    ('phase = "stroke_end"', 'phase = "stroke_end"\nspeed = "warp"', 14, "key[1].speed: must be one of"),
+    ('phase = "stroke_end"', 'phase = "stroke_end"\nfixed = ["colour"]', 14, "key[1].fixed[0]: must be one of 'x'"),
     ('phase = "stroke_end"', 'phase = "stroke_end"\ncolour = "red"', 14, "unknown key field 'colour'"),
     ('phase = "stroke_end"', 'phase = "stroke_end"\nleft = { palm = "up" }', 14, "only allowed in two-handed"),
     ('sector = ["XC", "YLowerC", "ZNear"]', 'position = [0, 500, 0]', 14, "out of reach"),
-    ('functions = ["emphasis"]', 'functions = []', 4, "non-empty list"),
+    ('functions = ["emphasis"]', 'functions = []', 4, "functions: must be a list of non-empty text with at least one entry"),
     ('name = "g"', 'name = "g"\nauthor = "me"', 2, "unknown field 'author'"),
     ('palm = "down"', 'palm = "down', 9, "malformed TOML"),
 ])
