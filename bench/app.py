@@ -275,6 +275,7 @@ def in_process(cfg: Path, stim: Path, db: str, n: int = 20) -> float:
     """Answers/s of the app itself (Flask test client, one thread, no HTTP): the ceiling the
     HTTP layer and the machine's scheduling leave room for."""
     from study_app import create_app
+    from study_app.state import app_state
 
     app = create_app(str(cfg), stimuli_dir=stim, db_url=db)
     c = app.test_client()
@@ -291,7 +292,7 @@ def in_process(cfg: Path, stim: Path, db: str, n: int = 20) -> float:
                    json={"dimension": None, "direction": None, "rt_ms": 900}, headers=h)
             answers += 1
     rate = answers / (time.perf_counter() - t0)
-    app.extensions["gesturelab"].db.dispose()
+    app_state(app).db.dispose()
     return rate
 
 

@@ -45,6 +45,7 @@ def main() -> None:
     from study_app import create_app
     from study_app.admin import dashboard_data
     from study_app.export import export_rows, to_csv
+    from study_app.state import app_state
 
     app_bench = runpy.run_path(str(ROOT / "bench" / "app.py"))  # its stimuli and in-process filler
     tmp = Path(tempfile.mkdtemp(prefix="gesturelab-bench-dash-"))
@@ -58,7 +59,7 @@ def main() -> None:
     print(f"filled {args.participants} participants in {time.perf_counter() - t:.1f} s")
 
     app = create_app(str(cfg), stimuli_dir=stim, db_url=db)
-    st = app.extensions["gesturelab"]
+    st = app_state(app)
     n = len(export_rows(st.db.engine))
     base_min, base_med = best_of(lambda: pd.read_csv(io.StringIO(to_csv(export_rows(st.db.engine)))), args.repeat)
     dash_min, dash_med = best_of(lambda: dashboard_data(st), args.repeat)

@@ -91,11 +91,12 @@ def demo(design: Path | None, study_config: Path | None, workdir: Path, host: st
     cfg = dataclasses.replace(config_from(study_config), allow_bots=simulate > 0)
     app = create_app(cfg, stimuli_dir=stimuli_dir, db_url=db_url)
     from study_app.cli import _audit_passes
+    from study_app.state import app_state
 
     if not _audit_passes(app):
         raise SystemExit(2)
     password = secrets.token_urlsafe(9)
-    set_password(app.extensions["gesturelab"].db, "admin", password)
+    set_password(app_state(app).db, "admin", password)
     port = pick_port(host, port, fallback=exit_after)
     server = start_in_thread(app, host=host, port=port, threads=8)
     base = f"http://{host}:{port}"

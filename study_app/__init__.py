@@ -21,6 +21,7 @@ from .assign import check_design
 from .config import MAX_TRUSTED_PROXIES, ConfigError, StudyConfig, config_from
 from .db import DEFAULT_DB_URL, Database
 from .manifest import ManifestError, load_manifest
+from .state import AppState, install_state
 
 __all__ = ["create_app", "ConfigError", "ManifestError", "StudyConfig"]
 
@@ -103,9 +104,9 @@ def create_app(config: Mapping[str, Any] | str | Path | StudyConfig | None = Non
         # keys on it. Never on by default: without a proxy anyone could forge X-Forwarded-For.
         # Flask documents this wrapping; mypy refuses any assignment to a method
         app.wsgi_app = ProxyFix(app.wsgi_app, x_for=proxies, x_proto=proxies)  # type: ignore[method-assign]
-    app.extensions["gesturelab"] = runs.State(
+    install_state(app, AppState(
         cfg=cfg, manifest=manifest, db=db, study_id=study_id,
-        address_key=runs.address_key(db, study_id, os.environ.get("GESTURELAB_SECRET_KEY")))
+        address_key=runs.address_key(db, study_id, os.environ.get("GESTURELAB_SECRET_KEY"))))
     security.install(app)
     app.register_blueprint(api.bp)
     app.register_blueprint(clips.bp)

@@ -18,7 +18,6 @@ from flask import (
     Blueprint,
     Response,
     abort,
-    current_app,
     jsonify,
     redirect,
     render_template,
@@ -35,6 +34,7 @@ from .db import Database
 from .models import Admin, Participant, utcnow
 from .models import Response as Answer
 from .security import check_csrf, csrf_token, login_key
+from .state import AppState, app_state
 
 bp = Blueprint("admin", __name__, url_prefix="/admin")
 MIN_PASSWORD = 8
@@ -67,10 +67,6 @@ def end_sessions(db: Database, username: str) -> None:
             session_generation=Admin.session_generation + 1))
 
 
-def state() -> runs.State:
-    return current_app.extensions["gesturelab"]
-
-
 def current_admin() -> str | None:
     """The logged-in researcher, or None; a cookie of an older session generation is cleared.
 
@@ -81,7 +77,7 @@ def current_admin() -> str | None:
     user = session.get("admin")
     if not user:
         return None
-    with state().db.reading() as s:
+    with app_state().db.reading() as s:
         gen = s.scalar(select(Admin.session_generation).where(Admin.username == user))
     if gen is None or session.get("gen") != gen:
         session.clear()
@@ -107,7 +103,7 @@ def _inject() -> dict[str, Any]:
 
 @bp.route("/login", methods=["GET", "POST"])
 def login() -> ResponseReturnValue:
-    st = state()
+    st = app_state()
     error = None
     if request.method == "POST":
         check_csrf()
@@ -140,7 +136,7 @@ def logout() -> ResponseReturnValue:
     check_csrf()
     user = current_admin()
     if user is not None:
-        end_sessions(state().db, user)
+        end_sessions(app_state().db, user)
     session.clear()
     return redirect(url_for("admin.login"))
 
@@ -149,7 +145,7 @@ def logout() -> ResponseReturnValue:
 @login_required
 def pause() -> ResponseReturnValue:
     check_csrf()
-    runs.set_paused(state(), True)
+    runs.set_paused(app_state(), True)
     return redirect(url_for("admin.dashboard"))
 
 
@@ -157,7 +153,7 @@ def pause() -> ResponseReturnValue:
 @login_required
 def resume() -> ResponseReturnValue:
     check_csrf()
-    runs.set_paused(state(), False)
+    runs.set_paused(app_state(), False)
     return redirect(url_for("admin.dashboard"))
 
 
@@ -166,7 +162,7 @@ def resume() -> ResponseReturnValue:
 def mark_returned(participant_id: str) -> ResponseReturnValue:
     """Prolific "returned" a submission: the run stops and its design slot is freed for a newcomer."""
     check_csrf()
-    st = state()
+    st = app_state()
     with st.db.writing() as s:
         p = s.get(Participant, participant_id)
         if p is None or p.study_id != st.study_id:
@@ -178,14 +174,14 @@ def mark_returned(participant_id: str) -> ResponseReturnValue:
 @bp.get("/")
 @login_required
 def dashboard() -> ResponseReturnValue:
-    st = state()
+    st = app_state()
     return render_template("dashboard.html", cfg=st.cfg, d=dashboard_data(st))
 
 
 @bp.get("/status.json")
 @login_required
 def status_json() -> ResponseReturnValue:
-    return jsonify(dashboard_data(state()))
+    return jsonify(dashboard_data(app_state()))
 
 
 @bp.get("/export.<fmt>")
@@ -204,7 +200,7 @@ def _download(fmt: str, table: str) -> Response:
     """The same text as `gesturelab export [--table participants]` (both use export.export_text)."""
     if fmt not in export.FORMATS:
         abort(404)
-    text, _ = export.export_text(state().db.engine, fmt, table)
+    text, _ = export.export_text(app_state().db.engine, fmt, table)
     mime = "text/csv" if fmt == "csv" else "application/json"
     return Response(text, mimetype=mime, headers={
         "Content-Disposition": f"attachment; filename={table}.{fmt}"})
@@ -214,7 +210,7 @@ def _download(fmt: str, table: str) -> Response:
 @login_required
 def participant(participant_id: str) -> ResponseReturnValue:
     """One participant's run: what they told us, the pre-flight check, the analysis' flags, each trial."""
-    st = state()
+    st = app_state()
     with st.db.reading() as s:
         p = s.get(Participant, participant_id)
         if p is None or p.study_id != st.study_id:
@@ -222,7 +218,7 @@ def participant(participant_id: str) -> ResponseReturnValue:
     return render_template("participant.html", cfg=st.cfg, p=participant_data(st, participant_id))
 
 
-def participant_data(st: runs.State, participant_id: str) -> dict[str, Any]:
+def participant_data(st: AppState, participant_id: str) -> dict[str, Any]:
     """The participant table's row, the trial list with answers, and the exclusion flags.
 
     Flags come from analysis.exclude.participant_flags on this participant's export rows; the
@@ -327,7 +323,7 @@ def _plain(v: Any) -> Any:
     return v
 
 
-def dashboard_data(st: runs.State) -> dict[str, Any]:
+def dashboard_data(st: AppState) -> dict[str, Any]:
     import pandas as pd
 
     from analysis.diagnostics import side_streaks

@@ -15,12 +15,9 @@ from flask.typing import ResponseReturnValue
 from . import runs
 from .openapi import openapi_document
 from .security import ApiError
+from .state import AppState, app_state
 
 bp = Blueprint("api", __name__, url_prefix="/api/v1")
-
-
-def state() -> runs.State:
-    return current_app.extensions["gesturelab"]
 
 
 def bearer() -> str | None:
@@ -141,51 +138,51 @@ def _path_ids(endpoint: str | None, values: dict[str, Any] | None) -> None:
 
 @bp.post("/participants")
 def create_participant() -> ResponseReturnValue:
-    status, payload = runs.create_participant(state(), body(), bearer(), request.headers.get("User-Agent"),
+    status, payload = runs.create_participant(app_state(), body(), bearer(), request.headers.get("User-Agent"),
                                            request.remote_addr)
     return jsonify(payload), status
 
 
 @bp.get("/participants/<participant_id>")
 def participant(participant_id: str) -> ResponseReturnValue:
-    return jsonify(runs.participant_status(state(), bearer(), participant_id))
+    return jsonify(runs.participant_status(app_state(), bearer(), participant_id))
 
 
 @bp.get("/participants/<participant_id>/next")
 def next_trial(participant_id: str) -> ResponseReturnValue:
-    return jsonify(runs.next_trial(state(), bearer(), participant_id))
+    return jsonify(runs.next_trial(app_state(), bearer(), participant_id))
 
 
 @bp.post("/participants/<participant_id>/demographics")
 def demographics(participant_id: str) -> ResponseReturnValue:
-    return jsonify(runs.save_form(state(), bearer(), participant_id, "demographics", Body()))
+    return jsonify(runs.save_form(app_state(), bearer(), participant_id, "demographics", Body()))
 
 
 @bp.post("/participants/<participant_id>/questionnaire")
 def questionnaire(participant_id: str) -> ResponseReturnValue:
-    return jsonify(runs.save_form(state(), bearer(), participant_id, "questionnaire", Body()))
+    return jsonify(runs.save_form(app_state(), bearer(), participant_id, "questionnaire", Body()))
 
 
 @bp.post("/trials/<trial_id>/response")
 def response(trial_id: str) -> ResponseReturnValue:
-    status, payload = runs.submit_response(state(), bearer(), trial_id, Body())
+    status, payload = runs.submit_response(app_state(), bearer(), trial_id, Body())
     return jsonify(payload), status
 
 
 @bp.post("/trials/<trial_id>/video-failed")
 def video_failed(trial_id: str) -> ResponseReturnValue:
-    return jsonify(runs.report_video_failure(state(), bearer(), trial_id, Body()))
+    return jsonify(runs.report_video_failure(app_state(), bearer(), trial_id, Body()))
 
 
 @bp.get("/trials/<trial_id>/oracle")
 def oracle(trial_id: str) -> ResponseReturnValue:
-    return jsonify(runs.oracle(state(), bearer(), trial_id))
+    return jsonify(runs.oracle(app_state(), bearer(), trial_id))
 
 
 @bp.get("/study")
 def study() -> ResponseReturnValue:
     """Public study description the pages render (texts, options, one example pair per dimension)."""
-    st = state()
+    st = app_state()
     cfg = st.cfg
     examples = worked_examples(st)
     return jsonify({
@@ -198,7 +195,7 @@ def study() -> ResponseReturnValue:
     })
 
 
-def worked_examples(st: runs.State) -> dict[str, dict[str, Any]]:
+def worked_examples(st: AppState) -> dict[str, dict[str, Any]]:
     """Per dimension, one held-out example in each direction ("B is more", "B is less").
 
     A dimension with one pair only (oac or rep of a lone gesture) shows it both ways round. The

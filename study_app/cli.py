@@ -73,7 +73,9 @@ def _audit_passes(app: Flask, n_participants: int | None = None, margin: float |
                   verbose: bool = False) -> bool:
     """Run the design audit on the app's config and manifest; print the verdict (the table when
     it fails or when asked). False = a strategy beats chance: do not launch."""
-    st = app.extensions["gesturelab"]
+    from .state import app_state
+
+    st = app_state(app)
     return audit_passes(st.cfg, st.manifest, n_participants, margin, verbose)
 
 

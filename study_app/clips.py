@@ -14,6 +14,7 @@ from flask import Blueprint, Response, current_app, send_file
 from flask.typing import ResponseReturnValue
 
 from .security import ApiError
+from .state import app_state
 
 bp = Blueprint("clips", __name__)
 KEY = re.compile(r"[0-9a-f]{32}")
@@ -22,8 +23,7 @@ ONE_YEAR = 365 * 24 * 3600
 
 @bp.get("/clips/<key>.mp4")
 def clip(key: str) -> ResponseReturnValue:
-    state = current_app.extensions["gesturelab"]
-    c = state.manifest.by_key(key) if KEY.fullmatch(key) else None
+    c = app_state().manifest.by_key(key) if KEY.fullmatch(key) else None
     if c is None:
         raise ApiError(404, "not_found", "no such clip")
     resp = _send(c.path, c.id, "video/mp4", etag=c.sha256)
@@ -36,8 +36,7 @@ def clip(key: str) -> ResponseReturnValue:
 @bp.get("/clips/<key>.png")
 def poster(key: str) -> ResponseReturnValue:
     """The clip's poster frame (manifest field `poster`), shown before the video plays."""
-    state = current_app.extensions["gesturelab"]
-    c = state.manifest.by_key(key) if KEY.fullmatch(key) else None
+    c = app_state().manifest.by_key(key) if KEY.fullmatch(key) else None
     if c is None or c.poster is None:
         raise ApiError(404, "not_found", "no such poster")
     resp = _send(c.poster, c.id, "image/png")

@@ -7,13 +7,15 @@ localStorage so a reload or a browser crash resumes at the first unanswered tria
 
 from __future__ import annotations
 
-from flask import Blueprint, current_app, render_template
+from flask import Blueprint, render_template
 from flask.typing import ResponseReturnValue
+
+from .state import app_state
 
 bp = Blueprint("pages", __name__)
 
 
 @bp.get("/")
 def landing() -> ResponseReturnValue:
-    st = current_app.extensions["gesturelab"]
+    st = app_state()
     return render_template("study.html", cfg=st.cfg, options=st.cfg.options)

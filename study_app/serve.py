@@ -109,7 +109,9 @@ def run(app: Flask, host: str = "127.0.0.1", port: int = 5000, threads: int = 4,
 
 def _after_fork(app: Flask) -> None:
     """In a freshly forked worker: no database connection may cross the fork."""
-    app.extensions["gesturelab"].db.forget_connections()
+    from .state import app_state
+
+    app_state(app).db.forget_connections()
 
 
 def _run_gunicorn(app: Flask, host: str, port: int, threads: int, workers: int, log_level: str) -> None:

@@ -18,6 +18,8 @@ from typing import Any
 import numpy as np
 import pytest
 
+from study_app.state import app_state
+
 DIMS = ("oac", "spc", "tmp", "flt", "pwr", "rep")
 W, H, FPS = 64, 48, 25
 
@@ -156,7 +158,7 @@ def make_app(stimuli_dir: Path, db_url: str) -> Iterator[Any]:
 
     yield make
     for a in apps:
-        a.extensions["gesturelab"].db.dispose()
+        app_state(a).db.dispose()
 
 
 @pytest.fixture()
@@ -183,7 +185,7 @@ def answer_of(app: Any, trial_id: str) -> tuple[str | None, int | None]:
     """The expected answer, read from the database (not from the app's own scoring)."""
     from study_app.models import Trial
 
-    with app.extensions["gesturelab"].db.reading() as s:
+    with app_state(app).db.reading() as s:
         t = s.get(Trial, trial_id)
         if t.kind == "catch":
             return None, None

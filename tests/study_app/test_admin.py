@@ -12,6 +12,7 @@ from click.testing import CliRunner
 from study_app.cli import admin as admin_cmd
 from study_app.cli import export as export_cmd
 from study_app.models import Admin
+from study_app.state import app_state
 
 PASSWORD = "correct horse battery"
 
@@ -36,7 +37,7 @@ def login(client: Any, password: str = PASSWORD) -> Any:
 def test_set_password_stores_a_hash(app: Any, db_url: str) -> None:
     r = set_pw(db_url)
     assert r.exit_code == 0, r.output
-    with app.extensions["gesturelab"].db.reading() as s:
+    with app_state(app).db.reading() as s:
         a = s.get(Admin, "admin")
         assert a is not None and PASSWORD not in a.password_hash and a.password_hash.startswith(("scrypt:", "pbkdf2:"))
     short = set_pw(db_url, "short")
@@ -133,7 +134,7 @@ def test_dashboard_counts_flags_and_downloads(app: Any, db_url: str, helpers: An
 
     out = tmp_path / "for-analysis.csv"
     assert CliRunner().invoke(export_cmd, ["--db", db_url, "-o", str(out)]).exit_code == 0
-    pf = participant_flags(pd.read_csv(out), app.extensions["gesturelab"].cfg.exclusions)
+    pf = participant_flags(pd.read_csv(out), app_state(app).cfg.exclusions)
     for f in flags:  # the dashboard shows exactly what the analysis computes from the export
         assert f["catch_accuracy"] == pf.loc[f["participant_id"], "catch_accuracy"]
         assert f["attention_accuracy"] == pf.loc[f["participant_id"], "attention_accuracy"]
@@ -203,7 +204,7 @@ def test_mark_returned_frees_the_slot(make_app: Any, db_url: str, helpers: Any) 
     assert c.post(f"/admin/participants/{pid}/returned", data={"csrf_token": csrf(c, "/admin/")}).status_code == 302
     assert c.post("/admin/participants/nobody/returned", data={"csrf_token": csrf(c, "/admin/")}).status_code == 404
     assert c.get(f"/api/v1/participants/{pid}/next", headers=h).status_code == 409
-    with app.extensions["gesturelab"].db.reading() as s:
+    with app_state(app).db.reading() as s:
         from study_app.models import Trial
         later = s.query(Trial).filter_by(participant_id=pid, index=1).one().id
     r = c.post(f"/api/v1/trials/{later}/response", json={"dimension": None, "direction": None, "rt_ms": 9}, headers=h)
@@ -259,7 +260,7 @@ def test_trusted_proxy_keys_the_limit_on_the_forwarded_client(stimuli_dir: Path,
         # default 0: X-Forwarded-For not trusted, so everyone behind the proxy is one key
         assert _login_from(c, PASSWORD, xff="198.51.100.7", **proxy).status_code == 429
     finally:
-        untrusted.extensions["gesturelab"].db.dispose()
+        app_state(untrusted).db.dispose()
     trusted = _proxied_app(stimuli_dir, db_url, helpers, trusted_proxies=1)
     try:
         c = trusted.test_client()
@@ -270,7 +271,7 @@ def test_trusted_proxy_keys_the_limit_on_the_forwarded_client(stimuli_dir: Path,
         # one proxy trusted: a client-forged first hop does not help the attacker
         assert _login_from(c, PASSWORD, xff="192.0.2.1, 203.0.113.9", **proxy).status_code == 429
     finally:
-        trusted.extensions["gesturelab"].db.dispose()
+        app_state(trusted).db.dispose()
     monkeypatch.setenv("GESTURELAB_TRUSTED_PROXIES", "1")
     by_env = _proxied_app(stimuli_dir, db_url, helpers)
     try:
@@ -279,7 +280,7 @@ def test_trusted_proxy_keys_the_limit_on_the_forwarded_client(stimuli_dir: Path,
             _login_from(c, f"guess {i}", xff="203.0.113.9", **proxy)
         assert _login_from(c, PASSWORD, xff="198.51.100.7", **proxy).status_code == 302
     finally:
-        by_env.extensions["gesturelab"].db.dispose()
+        app_state(by_env).db.dispose()
     from study_app import ConfigError
 
     monkeypatch.setenv("GESTURELAB_TRUSTED_PROXIES", "yes")
@@ -308,7 +309,7 @@ def test_participant_page(app: Any, db_url: str, helpers: Any, tmp_path: Path) -
                   json={"difficulty": 2, "comments": '<script>alert("x")</script> & <b>bold</b>'}).status_code == 200
     assert c.post(f"/api/v1/participants/{pid}/demographics", headers=h,
                   json={"age": 40, "gender": "<img src=x onerror=alert(1)>"}).status_code == 200
-    with app.extensions["gesturelab"].db.writing() as s:
+    with app_state(app).db.writing() as s:
         s.get(Participant, pid).preflight = {"clip_played": True, "device": "<svg/onload=alert(1)>",
                                              "viewport_width": 1024}
         s.get(Participant, pid).user_agent = "UA <u>underlined</u>"
@@ -386,7 +387,7 @@ def test_old_login_attempts_are_pruned(app: Any, db_url: str) -> None:
     from study_app.models import LoginAttempt, utcnow
 
     set_pw(db_url)
-    db = app.extensions["gesturelab"].db
+    db = app_state(app).db
     with db.writing() as s:  # a lot of failures from an hour ago: they neither count nor stay
         s.add_all([LoginAttempt(key=f"old-{i}", attempted_at=utcnow() - timedelta(hours=1)) for i in range(50)])
         s.add_all([LoginAttempt(key="203.0.113.9\nadmin", attempted_at=utcnow() - timedelta(minutes=6))
@@ -477,7 +478,7 @@ def test_session_cookie_secure_behind_a_trusted_https_proxy(stimuli_dir: Path, d
         assert "; Secure" in _session_cookie_header(forced.test_client().get("/admin/login"))
     finally:
         for a in made:
-            a.extensions["gesturelab"].db.dispose()
+            app_state(a).db.dispose()
 
 
 def test_login_limit_across_gunicorn_processes(stimuli_dir: Path, tmp_path: Path) -> None:

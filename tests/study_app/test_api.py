@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from study_app.state import app_state
+
 
 def first_trial(client: Any, pid: str, h: dict[str, str]) -> dict[str, Any]:
     r = client.get(f"/api/v1/participants/{pid}/next", headers=h)
@@ -83,7 +85,7 @@ def test_response_contract_idempotent_and_conflict(client: Any, app: Any, helper
     r = client.post(url, json={"dimension": dim, "direction": -direction, "rt_ms": 1500}, headers=h)
     assert r.status_code == 409 and r.get_json()["error"] == "already_answered"
     from study_app.models import Response
-    with app.extensions["gesturelab"].db.reading() as s:
+    with app_state(app).db.reading() as s:
         rows = s.query(Response).filter_by(trial_id=t["trial_id"]).all()
         assert len(rows) == 1 and rows[0].rt_ms == 1500  # the retry changed nothing
     nxt = first_trial(client, pid, h)
@@ -121,7 +123,7 @@ def test_response_validation_errors(client: Any, app: Any, helpers: Any) -> None
     assert r.status_code == 404
     # nothing of the rejected requests was stored
     from study_app.models import Response
-    with app.extensions["gesturelab"].db.reading() as s:
+    with app_state(app).db.reading() as s:
         assert s.query(Response).count() == 0
 
 
@@ -139,7 +141,7 @@ def test_no_difference_rejected_when_not_offered(make_app: Any, helpers: Any) ->
 def test_out_of_order_answer_is_409(client: Any, app: Any, helpers: Any) -> None:
     pid, h = helpers.new_participant(client)
     from study_app.models import Trial
-    with app.extensions["gesturelab"].db.reading() as s:
+    with app_state(app).db.reading() as s:
         later = s.query(Trial).filter_by(participant_id=pid, index=3).one()
     r = client.post(f"/api/v1/trials/{later.id}/response", json={"dimension": None, "direction": None,
                                                                   "rt_ms": 5}, headers=h)
@@ -161,7 +163,7 @@ def test_participant_status_and_forms(client: Any, app: Any, helpers: Any) -> No
     d = client.get(f"/api/v1/participants/{pid}", headers=h).get_json()
     assert d["demographics_done"] and d["questionnaire_done"] and d["status"] == "active"
     from study_app.models import Participant
-    with app.extensions["gesturelab"].db.reading() as s:
+    with app_state(app).db.reading() as s:
         assert s.get(Participant, pid).demographics == {"age": 33, "gender": "female"}
     other, oh = helpers.new_participant(client)
     assert client.get(f"/api/v1/participants/{pid}", headers=oh).status_code == 403
@@ -183,7 +185,7 @@ def test_video_failure_replacement(client: Any, app: Any, helpers: Any) -> None:
     assert client.post(f"/api/v1/trials/{t['trial_id']}/video-failed", json={"detail": 5},
                        headers=h).status_code == 400
     from study_app.models import Trial
-    with app.extensions["gesturelab"].db.reading() as s:
+    with app_state(app).db.reading() as s:
         rep = s.query(Trial).filter_by(replaces=t["trial_id"]).one()
         assert rep.pair_id == s.get(Trial, t["trial_id"]).pair_id and rep.index == total
 
@@ -218,7 +220,7 @@ def test_study_description_and_health(client: Any) -> None:
         assert [x["direction"] for x in e["both"]] == [1, -1]
         assert {x["label"] for x in e["both"]} == {o["label"] for o in d["options"] if o["dimension"] == dim}
     urls = {c["url"] for e in d["examples"].values() for x in e["both"] for c in x["clips"]}
-    m = client.application.extensions["gesturelab"].manifest
+    m = app_state(client.application).manifest
     test_urls = {f"/clips/{m.clips[c].key}.mp4" for p in m.pairs_of("test") for c in (p.clip_a, p.clip_b)}
     assert urls and not urls & test_urls
     r = client.get("/healthz")
@@ -246,7 +248,7 @@ def test_security_headers(client: Any) -> None:
 def test_paused_study_refuses_new_participants_but_lets_runs_finish(client: Any, app: Any, helpers: Any) -> None:
     from study_app import runs
     pid, h = helpers.new_participant(client)
-    runs.set_paused(app.extensions["gesturelab"], True)
+    runs.set_paused(app_state(app), True)
     r = client.post("/api/v1/participants", json={"consent": True})
     assert r.status_code == 503 and r.get_json()["error"] == "paused"
     assert client.get(f"/api/v1/participants/{pid}/next", headers=h).status_code == 200
@@ -282,11 +284,11 @@ def test_answer_visibility_and_time_shown_fields(make_app: Any, helpers: Any) ->
     ]:
         r = client.post(url, json={**ok, **extra}, headers=h)
         assert (r.status_code, r.get_json()["error"]) == (code, error), extra
-    with app.extensions["gesturelab"].db.reading() as s:
+    with app_state(app).db.reading() as s:
         assert s.query(Response).count() == 0
     r = client.post(url, json={**ok, "visible_a": 0.96, "visible_b": 1, "rt_shown_ms": 2500}, headers=h)
     assert r.status_code == 201, r.get_json()
-    with app.extensions["gesturelab"].db.reading() as s:
+    with app_state(app).db.reading() as s:
         row = s.get(Response, t["trial_id"])
         assert (row.visible_a, row.visible_b, row.rt_shown_ms) == (0.96, 1.0, 2500)
     # without must_watch a low visibility is stored as measured, not refused
@@ -297,7 +299,7 @@ def test_answer_visibility_and_time_shown_fields(make_app: Any, helpers: Any) ->
     r = c2.post(f"/api/v1/trials/{t2['trial_id']}/response", json={**ok, "visible_a": 0.1, "visible_b": 0.0},
                 headers=h2)
     assert r.status_code == 201
-    with app2.extensions["gesturelab"].db.reading() as s:
+    with app_state(app2).db.reading() as s:
         assert s.get(Response, t2["trial_id"]).visible_a == 0.1
 
 
@@ -317,13 +319,13 @@ def test_join_with_preflight_result(make_app: Any) -> None:
         r = client.post("/api/v1/participants", json={"consent": True, "preflight": {**good, **bad}})
         assert r.status_code == code, (bad, r.get_json())
     assert client.post("/api/v1/participants", json={"consent": True, "preflight": [1]}).status_code == 400
-    with app.extensions["gesturelab"].db.reading() as s:
+    with app_state(app).db.reading() as s:
         assert s.query(Participant).count() == 0
     r = client.post("/api/v1/participants", json={"consent": True, "preflight": good})
     assert r.status_code == 201
     r2 = client.post("/api/v1/participants", json={"consent": True})  # optional: API clients, bots
     assert r2.status_code == 201
-    with app.extensions["gesturelab"].db.reading() as s:
+    with app_state(app).db.reading() as s:
         assert s.get(Participant, r.get_json()["participant_id"]).preflight == good
         assert s.get(Participant, r2.get_json()["participant_id"]).preflight is None
 
@@ -345,9 +347,9 @@ def test_a_study_with_sound_requires_the_sound_check_when_a_preflight_is_sent(st
     assert r.status_code == 201
     r = c.post("/api/v1/participants", json={"consent": True, "preflight": {**base, "audio_attempts": 11}})
     assert r.status_code == 400
-    app.extensions["gesturelab"].db.dispose()
+    app_state(app).db.dispose()
     # the same preflight without sound in the study is fine
     quiet = create_app(helpers.study_config(), stimuli_dir=stimuli_dir, db_url=db_url, testing=True)
     assert quiet.test_client().post("/api/v1/participants", json={"consent": True, "preflight": base}).status_code == 201
     assert quiet.test_client().get("/api/v1/study").get_json()["sound"] is False
-    quiet.extensions["gesturelab"].db.dispose()
+    app_state(quiet).db.dispose()

@@ -8,6 +8,7 @@ import pytest
 
 from study_app.bots import simulate
 from study_app.export import export_rows
+from study_app.state import app_state
 
 
 def test_bots_complete_and_answer_with_the_given_accuracy(served: Any, db_url: str) -> None:
@@ -47,7 +48,7 @@ def test_a_refused_bot_reports_what_was_acknowledged_before(served: Any) -> None
     from study_app.models import Participant, Response
 
     srv = served()
-    db = srv.app.extensions["gesturelab"].db
+    db = app_state(srv.app).db
     got: list[BaseException] = []
 
     def bot() -> None:

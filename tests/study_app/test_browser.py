@@ -21,6 +21,7 @@ from click.testing import CliRunner
 from study_app.cli import admin as admin_cmd
 from study_app.export import export_rows, to_csv
 from study_app.models import Participant, Response, Trial
+from study_app.state import app_state
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 SMALL = {"trials_per_participant": 4, "practice_trials": 1, "catch_trials": 1, "attention_trials": 1}
@@ -28,14 +29,14 @@ SHOTS = os.environ.get("GESTURELAB_SCREENSHOTS")
 
 
 def first_unanswered(app: Any, pid: str) -> str:
-    with app.extensions["gesturelab"].db.reading() as s:
+    with app_state(app).db.reading() as s:
         answered = {r.trial_id for r in s.query(Response).filter_by(participant_id=pid)}
         trials = s.query(Trial).filter_by(participant_id=pid, video_failed=False).order_by(Trial.index).all()
         return next(t.id for t in trials if t.id not in answered)
 
 
 def key_for(app: Any, helpers: Any, trial_id: str) -> str:
-    cfg = app.extensions["gesturelab"].cfg
+    cfg = app_state(app).cfg
     dim, direction = helpers.answer_of(app, trial_id)
     return next(o.key for o in cfg.options if o.dimension == dim and o.direction == direction)
 
@@ -91,11 +92,11 @@ def run_participant(page: Any, url: str, app: Any, helpers: Any, reload_after: i
     assert sum("more" in t or "bigger" in t or "quicker" in t or "smoother" in t or "stronger" in t
                for t in says) >= 6
     shown = {u.split("/")[-1][:-4] for u in page.eval_on_selector_all("#examples video", "vs => vs.map(v => v.src)")}
-    m = app.extensions["gesturelab"].manifest
+    m = app_state(app).manifest
     test_keys = {m.clips[c].key for p in m.pairs_of("test") for c in (p.clip_a, p.clip_b)}
     assert shown and not shown & test_keys
     page.click("#instructions-go")
-    with app.extensions["gesturelab"].db.reading() as s:
+    with app_state(app).db.reading() as s:
         p = s.query(Participant).filter_by(external_id="prolific-abc").one()
         pid, total = p.id, s.query(Trial).filter_by(participant_id=p.id).count()
         assert p.study_ext == "st1" and p.session_ext == "se1" and p.demographics["age"] == 34
@@ -134,7 +135,7 @@ def test_participant_in_chromium_with_reload_then_dashboard(browser: Any, served
         ctx.close()
     assert errors == []
     rows = [r for r in export_rows(db_url) if r["participant_id"] == pid]
-    with srv.app.extensions["gesturelab"].db.reading() as s:
+    with app_state(srv.app).db.reading() as s:
         p = s.get(Participant, pid)
         assert p.status == "completed" and p.questionnaire == {"difficulty": 2, "comments": "fine"}
         assert len(rows) == s.query(Trial).filter_by(participant_id=pid).count()
@@ -234,7 +235,7 @@ def test_replay_limit_and_video_did_not_play(browser: Any, served: Any, helpers:
         page.click("#video-failed")
         page.click("#failed-yes")
         page.wait_for_function("(t) => document.body.dataset.trial !== t", arg=first)
-        with srv.app.extensions["gesturelab"].db.reading() as s:
+        with app_state(srv.app).db.reading() as s:
             t = s.get(Trial, first)
             assert t.video_failed and s.query(Trial).filter_by(replaces=first).count() == 1
         answered = []
@@ -299,7 +300,7 @@ def test_joining_retries_a_busy_server_but_not_a_refusal(browser: Any, served: A
                 assert len(posts) == 1
         finally:
             ctx.close()
-    with srv.app.extensions["gesturelab"].db.reading() as s:
+    with app_state(srv.app).db.reading() as s:
         joined = {p.external_id for p in s.query(Participant)}
     assert joined == {"join-busy"}
 
@@ -365,7 +366,7 @@ def join(page: Any, url: str, ext: str, tap: bool = False) -> None:
 
 
 def responses_of(app: Any, ext: str) -> list[Any]:
-    with app.extensions["gesturelab"].db.reading() as s:
+    with app_state(app).db.reading() as s:
         p = s.query(Participant).filter_by(external_id=ext).one()
         return s.query(Response).filter_by(participant_id=p.id).all()
 
@@ -400,7 +401,7 @@ def test_phone_clips_are_on_screen_while_they_play(browser: Any, served: Any, he
     for r in rows:
         assert r.visible_a >= 0.95 and r.visible_b >= 0.95, (r.visible_a, r.visible_b)
         assert r.rt_shown_ms >= r.rt_ms >= 0 and r.screen_width == 390
-    with srv.app.extensions["gesturelab"].db.reading() as s:
+    with app_state(srv.app).db.reading() as s:
         pf = s.query(Participant).filter_by(external_id="phone-vis").one().preflight
     assert pf["device_class"] == "phone" and pf["pointer"] == "coarse" and pf["viewport_width"] == 390
 
@@ -426,7 +427,7 @@ def test_clips_played_off_screen_do_not_count_as_watched(browser: Any, served: A
         assert "off-screen" in page.inner_text("#watch-hint")
         page.keyboard.press(key_for(srv.app, helpers, tid))
         page.wait_for_timeout(300)
-        with srv.app.extensions["gesturelab"].db.reading() as s:
+        with app_state(srv.app).db.reading() as s:
             assert s.query(Response).count() == 0
         # back on the screen: the re-watch is allowed although replay_limit is 0
         page.evaluate("() => document.getElementById('pusher').remove()")
@@ -517,7 +518,7 @@ def test_preflight_device_rules_and_stored_result(browser: Any, served: Any) -> 
         page.wait_for_selector("#step-demographics:not([hidden])")
     finally:
         ctx.close()
-    with big.app.extensions["gesturelab"].db.reading() as s:
+    with app_state(big.app).db.reading() as s:
         exts = {p.external_id: p.preflight for p in s.query(Participant)}
     assert set(exts) == {"pf-small"}  # the phone never joined
     pf = exts["pf-small"]
@@ -548,13 +549,13 @@ def test_video_did_not_play_asks_first_and_gives_the_focus_back(browser: Any, se
         page.keyboard.press(" ")
         page.wait_for_timeout(500)
         assert page.get_attribute("body", "data-trial") == first
-        with srv.app.extensions["gesturelab"].db.reading() as s:
+        with app_state(srv.app).db.reading() as s:
             assert not s.get(Trial, first).video_failed
         page.click("#video-failed")
         page.click("#failed-yes")
         page.wait_for_function("(t) => document.body.dataset.trial !== t", arg=first, timeout=10000)
         assert page.evaluate(active) == "trial-kind"
-        with srv.app.extensions["gesturelab"].db.reading() as s:
+        with app_state(srv.app).db.reading() as s:
             assert s.get(Trial, first).video_failed
     finally:
         ctx.close()
@@ -579,7 +580,7 @@ def sound_study(stimuli_dir: Path, tmp_path: Path, helpers: Any) -> Any:
     served = helpers.ServedApp(app)
     yield app, served.url
     served.close()
-    app.extensions["gesturelab"].db.dispose()
+    app_state(app).db.dispose()
 
 
 def _to_sound_check(page: Any, url: str, who: str) -> None:
@@ -636,7 +637,7 @@ def test_a_study_with_sound_checks_that_sound_is_heard(browser: Any, sound_study
         assert "sound check did not succeed" in page.inner_text("#message-text")
     finally:
         ctx.close()
-    with app.extensions["gesturelab"].db.reading() as s:
+    with app_state(app).db.reading() as s:
         joined = {p.external_id: p.preflight for p in s.query(Participant)}
     assert set(joined) == {"hears"}
     assert joined["hears"]["audio_heard"] is True and joined["hears"]["audio_attempts"] == 3

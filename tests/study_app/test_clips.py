@@ -9,6 +9,7 @@ from typing import Any
 import pytest
 
 from study_app.manifest import ManifestError, load_manifest
+from study_app.state import app_state
 
 
 def clip_url(client: Any, helpers: Any) -> tuple[str, bytes]:
@@ -81,7 +82,7 @@ def test_malformed_manifest_json_names_line(tmp_path: Path) -> None:
 
 
 def test_posters(client: Any, app: Any, stimuli_dir: Path) -> None:
-    m = app.extensions["gesturelab"].manifest
+    m = app_state(app).manifest
     with_poster = m.clips["beat_neutral"]
     r = client.get(f"/clips/{with_poster.key}.png")
     assert r.status_code == 200 and r.mimetype == "image/png"

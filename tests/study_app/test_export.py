@@ -20,6 +20,7 @@ from study_app.export import (
     export_rows,
     to_csv,
 )
+from study_app.state import app_state
 
 AGREED = ("participant_id, external_id, trial_index, trial_id, pair_id, kind, base, true_dimension, "
           "true_direction, magnitude, clip_a, clip_b, response_dimension, response_direction, "
@@ -174,7 +175,7 @@ def _measured_participant(app: Any, client: Any, helpers: Any, stimuli_dir: Path
     from study_app.models import Participant, Response, Trial
 
     pid, _ = run_participant(client, helpers, stimuli_dir, seed=11)
-    with app.extensions["gesturelab"].db.writing() as s:
+    with app_state(app).db.writing() as s:
         p = s.get(Participant, pid)
         p.user_agent = 'Mozilla/5.0 (X11; "quoted", comma)'
         p.demographics = {"age": 34, "gender": "non-binary, they/them", "handedness": "left",

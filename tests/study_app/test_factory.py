@@ -14,6 +14,7 @@ from study_app.cli import admin as admin_cmd
 from study_app.cli import serve as serve_cmd
 from study_app.db import Database
 from study_app.models import SCHEMA_VERSION
+from study_app.state import app_state
 
 
 def test_schema_created_with_version_and_reopened(db_url: str, stimuli_dir: Path, helpers: Any) -> None:
@@ -23,16 +24,16 @@ def test_schema_created_with_version_and_reopened(db_url: str, stimuli_dir: Path
     assert {"schema_version", "studies", "participants", "trials", "responses", "admins"} <= names
     with eng.connect() as c:
         assert c.execute(text("select max(version) from schema_version")).scalar() == SCHEMA_VERSION
-    app.extensions["gesturelab"].db.dispose()
+    app_state(app).db.dispose()
     # opening again neither fails nor adds a version row; data survive
     app2 = create_app(helpers.study_config(), stimuli_dir=stimuli_dir, db_url=db_url)
     helpers.new_participant(app2.test_client())
-    app2.extensions["gesturelab"].db.dispose()
+    app_state(app2).db.dispose()
     app3 = create_app(helpers.study_config(), stimuli_dir=stimuli_dir, db_url=db_url)
     with eng.connect() as c:
         assert c.execute(text("select count(*) from schema_version")).scalar() == 1
         assert c.execute(text("select count(*) from participants")).scalar() == 1
-    app3.extensions["gesturelab"].db.dispose()
+    app_state(app3).db.dispose()
     # a database from newer software is refused, not silently used
     with eng.begin() as c:
         c.execute(text("insert into schema_version (version, applied_at) values (:v, CURRENT_TIMESTAMP)"),
@@ -58,15 +59,15 @@ def test_config_file_and_environment(tmp_path: Path, stimuli_dir: Path, monkeypa
     monkeypatch.setenv("GESTURELAB_DB", f"sqlite:///{tmp_path / 'env.db'}")
     monkeypatch.setenv("GESTURELAB_ALLOW_BOTS", "1")
     app = create_app()
-    st = app.extensions["gesturelab"]
+    st = app_state(app)
     assert st.cfg.title == "From a file" and st.cfg.allow_bots is True
     assert (tmp_path / "env.db").exists()
     st.db.dispose()
     monkeypatch.delenv("GESTURELAB_CONFIG")
     monkeypatch.setenv("GESTURELAB_STIMULI", str(stimuli_dir))
     app = create_app({"study": {"title": "Mapping"}})
-    assert app.extensions["gesturelab"].cfg.title == "Mapping"
-    app.extensions["gesturelab"].db.dispose()
+    assert app_state(app).cfg.title == "Mapping"
+    app_state(app).db.dispose()
 
 
 def test_factory_errors(tmp_path: Path, stimuli_dir: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -86,7 +87,7 @@ def test_two_apps_in_one_process_are_independent(tmp_path: Path, stimuli_dir: Pa
     pid, h = helpers.new_participant(a.test_client())
     assert b.test_client().get(f"/api/v1/participants/{pid}/next", headers=h).status_code == 401
     for x in (a, b):
-        x.extensions["gesturelab"].db.dispose()
+        app_state(x).db.dispose()
 
 
 def test_serve_cli_errors_without_traceback(tmp_path: Path) -> None:
@@ -117,7 +118,7 @@ def test_version_1_database_upgrades_in_place(db_url: str, stimuli_dir: Path, he
     app = create_app(helpers.study_config(), stimuli_dir=stimuli_dir, db_url=db_url)
     client = app.test_client()
     pid, auth = helpers.new_participant(client)
-    app.extensions["gesturelab"].db.dispose()
+    app_state(app).db.dispose()
     eng = create_engine(db_url)
     added = [stmt.split()[2:6:3] for v in (2, 3) for stmt in MIGRATIONS[v] if " ADD COLUMN " in stmt]
     with eng.begin() as c:  # make it a version-1 database again
@@ -141,7 +142,7 @@ def test_version_1_database_upgrades_in_place(db_url: str, stimuli_dir: Path, he
     # the upgraded database works: the old participant continues
     r = app2.test_client().get(f"/api/v1/participants/{pid}/next", headers=auth)
     assert r.status_code == 200 and r.get_json()["done"] is False
-    app2.extensions["gesturelab"].db.dispose()
+    app_state(app2).db.dispose()
     eng.dispose()
 
 

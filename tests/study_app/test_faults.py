@@ -21,6 +21,8 @@ import pytest
 import requests
 import sqlalchemy as sa
 
+from study_app.state import app_state
+
 TIMEOUT = 10  # seconds per HTTP request: a hung server fails the test instead of blocking it
 
 
@@ -36,7 +38,7 @@ class Served:
     def __init__(self, app: Any) -> None:
         from study_app.serve import start_in_thread
 
-        self.app, self.db = app, app.extensions["gesturelab"].db
+        self.app, self.db = app, app_state(app).db
         port = _free_port()
         self.server = start_in_thread(app, "127.0.0.1", port, threads=4)
         self.url = f"http://127.0.0.1:{port}"
@@ -336,4 +338,4 @@ def test_stimulus_directory_gone(serve: Callable[..., Served], stimuli_dir: Path
 
 
 def _all_clip_urls(s: Served) -> list[dict[str, Any]]:
-    return [c for (role, _cid), c in s.app.extensions["gesturelab"].clips_json.items() if role == "A"]
+    return [c for (role, _cid), c in app_state(s.app).clips_json.items() if role == "A"]

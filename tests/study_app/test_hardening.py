@@ -15,11 +15,13 @@ from typing import Any
 
 import pytest
 
+from study_app.state import app_state
+
 DEEP = "[" * 20000 + "]" * 20000
 
 
 def _count(app: Any, model: Any) -> int:
-    with app.extensions["gesturelab"].db.reading() as s:
+    with app_state(app).db.reading() as s:
         return s.query(model).count()
 
 
@@ -74,7 +76,7 @@ def test_lone_surrogates_and_nul_are_refused_in_every_string_field(app: Any, cli
         assert client.post(f"/api/v1/trials/{bad}/response", json={}, headers=h).status_code == 404
     # nothing of it was stored
     assert _count(app, Participant) == 1 and _count(app, Response) == 0 and _count(app, Trial) == n_trials
-    with app.extensions["gesturelab"].db.reading() as s:
+    with app_state(app).db.reading() as s:
         p = s.get(Participant, pid)
         assert p.demographics is None and p.questionnaire is None
 
@@ -90,17 +92,17 @@ def test_chunked_bodies_are_read_or_refused_never_dropped_test_client(app: Any, 
     # a server that did not de-chunk (no wsgi.input_terminated): 411, nothing stored
     r = client.post(url, input_stream=io.BytesIO(b'{"age": 33}'), headers={**h, **CHUNKED})
     assert r.status_code == 411 and r.get_json()["error"] == "length_required"
-    with app.extensions["gesturelab"].db.reading() as s:
+    with app_state(app).db.reading() as s:
         assert s.get(Participant, pid).demographics is None
     done = {"wsgi.input_terminated": True}
     r = client.post(url, input_stream=io.BytesIO(b'{"age": 33}'), headers={**h, **CHUNKED}, environ_overrides=done)
     assert r.status_code == 200
-    with app.extensions["gesturelab"].db.reading() as s:
+    with app_state(app).db.reading() as s:
         assert s.get(Participant, pid).demographics == {"age": 33}
     big = b'{"gender": "' + b"x" * 5_000_000 + b'"}'
     r = client.post(url, input_stream=io.BytesIO(big), headers={**h, **CHUNKED}, environ_overrides=done)
     assert r.status_code == 413
-    with app.extensions["gesturelab"].db.reading() as s:
+    with app_state(app).db.reading() as s:
         assert s.get(Participant, pid).demographics == {"age": 33}
 
 
@@ -129,11 +131,11 @@ def test_chunked_bodies_over_a_real_socket(served: Any, helpers: Any) -> None:
             "Transfer-Encoding: chunked\r\nConnection: close\r\n\r\n")
     status, body = _raw(srv.port, head, [b'{"age": ', b'44, "gender": "f"}'])
     assert status == 200 and json.loads(body) == {"stored": True}
-    with srv.app.extensions["gesturelab"].db.reading() as s:
+    with app_state(srv.app).db.reading() as s:
         assert s.get(Participant, pid).demographics == {"age": 44, "gender": "f"}
     status, body = _raw(srv.port, head, [b'{"gender": "'] + [b"x" * 65536] * 80 + [b'"}'])
     assert status == 413 and json.loads(body)["error"]
-    with srv.app.extensions["gesturelab"].db.reading() as s:
+    with app_state(srv.app).db.reading() as s:
         assert s.get(Participant, pid).demographics == {"age": 44, "gender": "f"}
 
 
@@ -217,7 +219,7 @@ def test_csv_export_neutralises_formulas_and_still_loads(app: Any, client: Any, 
     assert client.post(f"/api/v1/participants/{pid}/questionnaire",
                        json={"strategy": "\tTAB", "comments": "'quoted"}, headers=h).status_code == 200
     _answer_all(client, app, helpers, pid, h)
-    db = app.extensions["gesturelab"].db.engine
+    db = app_state(app).db.engine
     text, n = export_text(db, "csv")
     rows = list(csv.DictReader(io.StringIO(text)))
     assert n == len(rows) > 0
@@ -258,7 +260,7 @@ def test_joins_are_limited_per_client_address_across_processes(make_app: Any, db
         assert 0 < int(r.headers["Retry-After"]) <= 24 * 3600 + 1
     assert a.post("/api/v1/participants", json={"consent": True},
                   environ_base={"REMOTE_ADDR": "203.0.113.9"}).status_code == 201
-    with app.extensions["gesturelab"].db.reading() as s:
+    with app_state(app).db.reading() as s:
         hashes = [p.address_hash for p in s.query(Participant)]
         assert s.query(Participant).filter_by(external_id="late").count() == 0
     assert len(hashes) == 4 and len(set(hashes)) == 2

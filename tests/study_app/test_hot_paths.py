@@ -5,11 +5,13 @@ from __future__ import annotations
 
 from typing import Any
 
+from study_app.state import app_state
+
 
 def test_trial_json_is_stable_over_a_whole_run(app: Any, client: Any, helpers: Any) -> None:
     """Every trial's clips/options equal the manifest's and the config's, and serving one trial does
     not leak into the next (the fragments are shared between responses)."""
-    st = app.extensions["gesturelab"]
+    st = app_state(app)
     pid, h = helpers.new_participant(client)
     options = [{"dimension": o.dimension, "direction": o.direction, "label": o.label, "key": o.key}
                for o in st.cfg.options]

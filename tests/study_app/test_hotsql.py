@@ -1,4 +1,4 @@
-"""The hot path's prepared SQL (study_app/hotsql.py) and the group-commit writer, on both databases:
+"""The hot path's prepared SQL (study_app/hotsql.py, the statements of study_app/repository.py) and the group-commit writer, on both databases:
 what it writes reads back through the ORM exactly, reservations are extended only when due, the
 first free design row is the smallest one nobody holds, and one failing job of a batch rolls back
 alone."""
@@ -12,14 +12,15 @@ from typing import Any
 import pytest
 from sqlalchemy import bindparam, create_engine, select, update
 
-from study_app import hotsql
+from study_app import hotsql, repository
 from study_app.models import Participant, Response, Study, utcnow
+from study_app.state import app_state
 
 
 @pytest.mark.parametrize("url", ["sqlite://", "postgresql+psycopg2://u@localhost/db"])
 def test_every_hot_statement_compiles_with_named_binds_only(url: str) -> None:
     dialect = create_engine(url).dialect
-    st = hotsql.Statements(dialect)
+    st = repository.Statements(dialect)
     for name, prep in vars(st).items():
         assert prep.names, name  # every statement takes values, none is built with literals
         assert all(not n.startswith("%(") for n in prep.names), name
@@ -30,7 +31,7 @@ def test_every_hot_statement_compiles_with_named_binds_only(url: str) -> None:
     # SQLite stores DateTime as text: the bind processor formats it, the same as the ORM does
     if url.startswith("sqlite"):
         when = datetime(2026, 12, 12, 21, 45, 3, 120)
-        p = st.touch.params({"pid": "x", "v_now": when, "v_until": when})
+        p = st.touch.params({"pid": "x", "v_last_seen_at": when, "v_reserved_until": when})
         assert p == ("2026-12-12 21:45:03.000120", "2026-12-12 21:45:03.000120", "x")
 
 
@@ -50,7 +51,7 @@ def test_an_answer_written_by_the_hot_path_reads_back_through_the_orm(app: Any, 
     body = {"dimension": "spc", "direction": -1, "rt_ms": 1234, "replays_a": 1, "replays_b": 0,
             "watch_coverage": 0.975, "blur_count": 2, "screen_width": 1280, "screen_height": 800}
     assert client.post(f"/api/v1/trials/{t['trial_id']}/response", json=body, headers=h).status_code == 201
-    with app.extensions["gesturelab"].db.reading() as s:
+    with app_state(app).db.reading() as s:
         r = s.get(Response, t["trial_id"])
         assert r is not None and r.participant_id == pid
         assert {k: getattr(r, k) for k in body} == body
@@ -62,18 +63,18 @@ def test_an_answer_written_by_the_hot_path_reads_back_through_the_orm(app: Any, 
 
 
 def _set_reservation(app: Any, pid: str, until: datetime, seen: datetime) -> None:
-    with app.extensions["gesturelab"].db.writing() as s:
+    with app_state(app).db.writing() as s:
         s.execute(update(Participant).where(Participant.id == pid).values(reserved_until=until, last_seen_at=seen))
 
 
 def _reservation(app: Any, pid: str) -> tuple[datetime, datetime]:
-    with app.extensions["gesturelab"].db.reading() as s:
+    with app_state(app).db.reading() as s:
         p = s.get(Participant, pid)
         return p.reserved_until, p.last_seen_at
 
 
 def test_reservation_is_extended_only_when_due(app: Any, client: Any, helpers: Any) -> None:
-    st = app.extensions["gesturelab"]
+    st = app_state(app)
     pid, h = helpers.new_participant(client)
     old_seen = utcnow() - timedelta(minutes=5)
     fresh = utcnow() + st.timeout  # just extended: a read must stay a read
@@ -96,7 +97,7 @@ def test_reservation_is_extended_only_when_due(app: Any, client: Any, helpers: A
 @pytest.mark.parametrize("held, free", [((), 0), ((0,), 1), ((0, 1, 3), 2), ((1, 2), 0), ((0, 1, 2), 3),
                                         ((0, 2, 4, 5), 1)])
 def test_first_free_slot_is_the_smallest_row_nobody_holds(app: Any, held: tuple[int, ...], free: int) -> None:
-    st = app.extensions["gesturelab"]
+    st = app_state(app)
     now = utcnow()
     with st.db.writing() as s:
         for i, slot in enumerate(held):
@@ -111,14 +112,14 @@ def test_first_free_slot_is_the_smallest_row_nobody_holds(app: Any, held: tuple[
         s.add(Participant(id="elsewhere", study_id=other.id, token_hash="he", seed=0, slot=free,
                           held_slot=free, status="active", n_options=12, reserved_until=now))
     with st.db.read_cursor() as cur:
-        n, got = st.sql.held_and_first_free.run(cur, {"study_id": st.study_id}).fetchone()
-    assert (got, n) == (free, len(held))
+        rows = st.repo.occupancy(cur)
+    assert (rows.first_free, rows.held) == (free, len(held))
 
 
 def test_a_failing_job_in_a_batch_rolls_back_alone(app: Any) -> None:
     """Jobs queued while the write lock is held are committed together; the one that fails (a
     duplicate key after its first insert) leaves nothing behind, the others are all stored."""
-    db = app.extensions["gesturelab"].db
+    db = app_state(app).db
     cols = Study.__table__.c
     sql = hotsql.prepare(Study.__table__.insert().values(
         name=bindparam("name", type_=cols.name.type), paused=bindparam("paused", type_=cols.paused.type),

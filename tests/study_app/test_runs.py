@@ -10,6 +10,7 @@ from typing import Any
 from sqlalchemy import update
 
 from study_app.models import Participant, Response, Trial, utcnow
+from study_app.state import app_state
 
 
 def answer_all(client: Any, app: Any, helpers: Any, pid: str, h: dict[str, str], stop_after: int | None = None
@@ -40,14 +41,14 @@ def test_resume_at_first_unanswered_after_a_new_app(make_app: Any, helpers: Any)
     t = c2.get(f"/api/v1/participants/{pid}/next", headers=h).get_json()["trial"]
     assert t["index"] == 5 and t["trial_id"] not in answered
     # the trial list itself is the same (stored, not re-planned)
-    with app2.extensions["gesturelab"].db.reading() as s:
+    with app_state(app2).db.reading() as s:
         ids = [x.id for x in s.query(Trial).filter_by(participant_id=pid).order_by(Trial.index)]
     assert ids[:5] == answered and ids[5] == t["trial_id"]
     rest = answer_all(c2, app2, helpers, pid, h)
     assert len(answered) + len(rest) == t["total"]
     d = c2.get(f"/api/v1/participants/{pid}/next", headers=h).get_json()
     assert d == {"done": True, "completion_code": "DONE123", "redirect_url": None}
-    with app2.extensions["gesturelab"].db.reading() as s:
+    with app_state(app2).db.reading() as s:
         p = s.get(Participant, pid)
         assert p.status == "completed" and p.completed_at is not None
         assert s.query(Response).filter_by(participant_id=pid).count() == t["total"]
@@ -64,7 +65,7 @@ def test_redirect_url_gets_the_code(make_app: Any, helpers: Any) -> None:
 
 
 def _expire(app: Any, pid: str) -> None:
-    with app.extensions["gesturelab"].db.writing() as s:
+    with app_state(app).db.writing() as s:
         s.execute(update(Participant).where(Participant.id == pid)
                   .values(reserved_until=utcnow() - timedelta(minutes=1)))
 
@@ -77,14 +78,14 @@ def test_reservation_expiry_frees_the_slot(make_app: Any, helpers: Any) -> None:
     assert c.post("/api/v1/participants", json={"consent": True}).status_code == 503  # full
     _expire(app, p1)
     p3, h3 = helpers.new_participant(c)  # p1's reservation ran out: p3 takes its slot
-    with app.extensions["gesturelab"].db.reading() as s:
+    with app_state(app).db.reading() as s:
         a, b = s.get(Participant, p1), s.get(Participant, p3)
         assert a.status == "abandoned" and a.held_slot is None
         assert b.slot == a.slot and b.held_slot == a.slot and b.status == "active"
     # the abandoned participant comes back: it may continue (its list is kept) without a slot
     r = c.get(f"/api/v1/participants/{p1}/next", headers=h1)
     assert r.status_code == 200
-    with app.extensions["gesturelab"].db.reading() as s:
+    with app_state(app).db.reading() as s:
         back = s.get(Participant, p1)
         assert back.status == "active" and back.held_slot is None
 
@@ -95,11 +96,11 @@ def test_abandoned_run_retakes_free_slot(make_app: Any, helpers: Any) -> None:
     p1, h1 = helpers.new_participant(c)
     _expire(app, p1)
     helpers.new_participant(c)  # triggers the expiry; takes slot 0? no: slot 0 is free again
-    with app.extensions["gesturelab"].db.reading() as s:
+    with app_state(app).db.reading() as s:
         slots = sorted(p.slot for p in s.query(Participant))
     assert slots == [0, 0]  # the newcomer reused slot 0
     c.get(f"/api/v1/participants/{p1}/next", headers=h1)
-    with app.extensions["gesturelab"].db.reading() as s:
+    with app_state(app).db.reading() as s:
         assert s.get(Participant, p1).held_slot is None  # slot 0 is held by the newcomer
 
 
@@ -109,7 +110,7 @@ def test_balance_of_assignment_through_the_api(make_app: Any, helpers: Any) -> N
     n = 24
     for _ in range(n):
         helpers.new_participant(c)
-    with app.extensions["gesturelab"].db.reading() as s:
+    with app_state(app).db.reading() as s:
         tests = s.query(Trial).filter_by(kind="test").all()
         slots = sorted(p.slot for p in s.query(Participant))
     assert slots == list(range(n))
@@ -153,7 +154,7 @@ def test_two_threads_answering_the_same_trial(make_app: Any, helpers: Any) -> No
             for th in ths:
                 th.join()
             assert sorted(codes) == ([201, 409] if different else [200, 201]), codes
-            with app.extensions["gesturelab"].db.reading() as s:
+            with app_state(app).db.reading() as s:
                 assert s.query(Response).filter_by(trial_id=tid).count() == 1
     finally:
         stop(server)
@@ -180,7 +181,7 @@ def test_concurrent_participants_get_distinct_slots(make_app: Any, helpers: Any)
         for th in ths:
             th.join()
         assert codes == [201] * 12
-        with app.extensions["gesturelab"].db.reading() as s:
+        with app_state(app).db.reading() as s:
             assert sorted(p.held_slot for p in s.query(Participant)) == list(range(12))
     finally:
         stop(server)
@@ -209,7 +210,7 @@ def test_many_server_processes_joining_at_once_get_distinct_slots(make_app: Any)
         th.join()
     n = len(apps) * per_app
     assert Counter(codes) == {201: n}
-    with apps[0].extensions["gesturelab"].db.reading() as s:
+    with app_state(apps[0]).db.reading() as s:
         assert sorted(p.held_slot for p in s.query(Participant)) == list(range(n))
 
 
@@ -232,7 +233,7 @@ def test_one_external_id_joining_from_many_processes_at_once_gets_one_run(make_a
     for th in ths:
         th.join()
     assert Counter(codes) == {201: 1, 409: len(ths) - 1}
-    with apps[0].extensions["gesturelab"].db.reading() as s:
+    with app_state(apps[0]).db.reading() as s:
         assert [p.external_id for p in s.query(Participant)] == ["dup-1"]
 
 
