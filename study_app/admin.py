@@ -333,8 +333,8 @@ def dashboard_data(st: AppState) -> dict[str, Any]:
 
     cfg = st.cfg
     with st.db.reading() as s:
-        by_status = dict(s.execute(select(Participant.status, func.count()).where(
-            Participant.study_id == st.study_id).group_by(Participant.status)).all())
+        by_status = {r.status: r.n for r in s.execute(select(Participant.status, func.count().label("n")).where(
+            Participant.study_id == st.study_id).group_by(Participant.status))}
         answered = s.scalar(select(func.count()).select_from(Answer).join(
             Participant, Answer.participant_id == Participant.id).where(
             Participant.study_id == st.study_id)) or 0

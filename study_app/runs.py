@@ -50,8 +50,9 @@ def address_key(db: Database, study_id: int, secret: str | None) -> bytes:
     processes and restarts, still no raw address stored, but reversible by whoever holds the
     database). Deployments with several processes set the secret anyway (sessions need it)."""
     with db.reading() as s:
-        name, created = s.execute(select(Study.name, Study.created_at).where(Study.id == study_id)).one()
-    salt = f"gesturelab address hash v1\n{name}\n{created.isoformat() if created else ''}".encode()
+        study = s.execute(select(Study.name, Study.created_at).where(Study.id == study_id)).one()
+    created = study.created_at.isoformat() if study.created_at else ""
+    salt = f"gesturelab address hash v1\n{study.name}\n{created}".encode()
     return hmac.new((secret or "").encode("utf-8"), salt, hashlib.sha256).digest()
 
 
