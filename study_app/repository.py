@@ -158,10 +158,10 @@ def _select_list(row_fields: Iterable[str], prefix: str, table: Table,
     return [(computed[f] if f in computed else table.c[f]).label(prefix + f) for f in row_fields]
 
 
-def _reader(description: Sequence[Sequence[Any]], make: Callable[[Iterable[Any]], R],
-            row_fields: tuple[str, ...], prefix: str = "") -> Callable[[Sequence[Any]], R]:
-    """A function turning one DB-API row into a named row, the fields found by label in the
-    cursor's `description` (once per query, not per row)."""
+def _positions(description: Sequence[Sequence[Any]], row_fields: tuple[str, ...], prefix: str = ""
+               ) -> Callable[[Sequence[Any]], tuple[Any, ...]]:
+    """A function picking a named row's fields out of a DB-API row, each found by its label
+    (`prefix + field`) in the cursor's `description`."""
     where = {str(d[0]).lower(): i for i, d in enumerate(description)}
     try:
         positions = [where[(prefix + f).lower()] for f in row_fields]
@@ -169,8 +169,14 @@ def _reader(description: Sequence[Sequence[Any]], make: Callable[[Iterable[Any]]
         raise KeyError(f"the result has no column labelled {e.args[0]!r}") from None
     if len(positions) == 1:
         only = positions[0]
-        return lambda row: make((row[only],))
-    pick = itemgetter(*positions)
+        return lambda row: (row[only],)
+    return itemgetter(*positions)
+
+
+def _reader(description: Sequence[Sequence[Any]], make: Callable[[Iterable[Any]], R],
+            row_fields: tuple[str, ...], prefix: str = "") -> Callable[[Sequence[Any]], R]:
+    """A function turning one DB-API row into a named row, its fields found by label."""
+    pick = _positions(description, row_fields, prefix)
     return lambda row: make(pick(row))
 
 
@@ -285,6 +291,9 @@ class Repository:
     def __init__(self, dialect: Dialect, study_id: int, tables: Tables = MODEL_TABLES) -> None:
         self.sql = Statements(dialect, tables)
         self.study_id = study_id
+        # where participant_trials finds each field of its two named rows (hot: found once)
+        self._trial_labels: tuple[Callable[[Sequence[Any]], tuple[Any, ...]],
+                                  Callable[[Sequence[Any]], tuple[Any, ...]]] | None = None
 
     # reads of the rules
     def participant_trials(self, cur: Any, token_hash: str, fresh: datetime
@@ -294,9 +303,12 @@ class Repository:
                                                      "fresh": fresh}).fetchall()
         if not rows:
             return None, []
-        who = _reader(cur.description, Who._make, Who._fields, "p_")(rows[0])
-        trial = _reader(cur.description, TrialState._make, TrialState._fields, "t_")
-        return who, [t for t in map(trial, rows) if t.id is not None]
+        if self._trial_labels is None:  # the labels' places: the same for every run of the statement
+            self._trial_labels = (_positions(cur.description, Who._fields, "p_"),
+                                  _positions(cur.description, TrialState._fields, "t_"))
+        who, trial = self._trial_labels
+        make = TrialState._make
+        return Who._make(who(rows[0])), [t for t in (make(trial(r)) for r in rows) if t.id is not None]
 
     def participant_exists(self, cur: Any, participant_id: str) -> bool:
         return self.sql.participant_exists.run(cur, {"pid": participant_id}).fetchone() is not None

@@ -227,7 +227,7 @@ def clip_json(state: AppState, role: str, clip_id: str) -> dict[str, Any]:
     return dict(state.clips_json[role, clip_id])
 
 
-def trial_json(state: AppState, t: Any, position: int, total: int, n_practice: int) -> dict[str, Any]:
+def trial_json(state: AppState, t: TrialState, position: int, total: int, n_practice: int) -> dict[str, Any]:
     d: dict[str, Any] = {
         "trial_id": t.id, "index": position, "total": total, "kind": t.kind,
         # shared precomputed dicts: the response is serialised at once and never modified
@@ -302,7 +302,7 @@ def validate_answer(cfg: StudyConfig, body: Any) -> dict[str, Any]:
     return out
 
 
-def _expected(t: Any) -> tuple[str | None, int | None]:
+def _expected(t: TrialState) -> tuple[str | None, int | None]:
     if t.kind == "catch":
         return None, None
     if t.kind == "attention":
@@ -337,7 +337,7 @@ def submit_response(state: AppState, bearer: str | None, trial_id: str, body: An
         if p.status == "returned":
             raise ApiError(409, "returned", "this run was returned and cannot continue")
         t = _own_trial(run, trial_id)
-        if t.answer_id is not None:
+        if t.answered:
             if t.answer_dimension == answer["dimension"] and t.answer_direction == answer["direction"]:
                 return 200, {"trial_id": trial_id, "stored": False, **_feedback(state, t, answer)}
             raise ApiError(409, "already_answered", "this trial already has a different answer")
@@ -346,7 +346,7 @@ def submit_response(state: AppState, bearer: str | None, trial_id: str, body: An
         pending = pending_trials(trials)
         if pending[0].id != t.id:
             raise ApiError(409, "not_current", "answer the trials in order: this is not the current trial")
-        n_answered = sum(1 for x in trials if x.answer_id is not None)
+        n_answered = sum(1 for x in trials if x.answered)
         last = len(pending) == 1
 
         def write(cur: Any, p: Who = p, now: datetime = now, last: bool = last, n_answered: int = n_answered,
@@ -373,7 +373,7 @@ class _Changed(Exception):
     """The participant's answers changed between the snapshot and the write."""
 
 
-def _feedback(state: AppState, t: Any, answer: dict[str, Any]) -> dict[str, Any]:
+def _feedback(state: AppState, t: TrialState, answer: dict[str, Any]) -> dict[str, Any]:
     if t.kind != "practice" or not state.cfg.practice_feedback:
         return {}
     dim, direction = _expected(t)
@@ -392,7 +392,7 @@ def report_video_failure(state: AppState, bearer: str | None, trial_id: str, bod
         if t.video_failed:
             rep = s.scalar(select(Trial.id).where(Trial.replaces == t.id))
             return {"trial_id": t.id, "replaced": rep is not None, "stored": False}
-        if t.answer_id is not None:
+        if t.answered:
             raise ApiError(409, "already_answered", "this trial was already answered")
         pending = pending_trials(run.trials)
         if not pending or pending[0].id != t.id:
