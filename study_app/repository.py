@@ -73,7 +73,8 @@ def columns_except(table: Table, *left_out: str) -> tuple[str, ...]:
 JOIN_COLUMNS = columns_except(MODEL_TABLES.participants, "completed_at", "demographics", "questionnaire")
 # A trial list is written whole, every column.
 TRIAL_COLUMNS = columns_except(MODEL_TABLES.trials)
-# What an answer body sets (runs.validate_answer returns exactly these); the rest is bookkeeping.
+# What an answer body sets (runs.validate_answer returns exactly these); the others the server
+# sets (the ids, the time, video_failed) or no answer writes (detail).
 ANSWER_COLUMNS = columns_except(MODEL_TABLES.responses, "trial_id", "participant_id", "answered_at",
                                 "video_failed", "detail")
 # A planned trial (assign.PlannedTrial) carries these columns; a trial row adds its identity.
@@ -83,6 +84,9 @@ REPLACEMENT_CHANGES = ("id", "index", "video_failed", "replaces")
 
 
 # -- named rows ------------------------------------------------------------------------------------
+# A named row's fields are the names of its table's columns (or of an expression given with it in
+# Statements): the select lists are generated from them, so a field the model lacks fails when the
+# statements are built, and the values come back by label whatever the columns' order.
 
 class Who(NamedTuple):
     """The authenticated participant's columns the rules use."""
