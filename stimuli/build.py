@@ -33,6 +33,7 @@ from .check import CheckReport, check_stimuli
 from .design import ClipSpec, Design, DesignError, PairSpec, load_design
 from .executors import InlineExecutor, default_workers, make_executor
 from .manifest import write_manifest
+from .paradigms import Condition
 from .render import Camera, Framing, RenderSettings, frame_camera, framing_for
 
 PROGRESS = ".progress.jsonl"
@@ -77,7 +78,13 @@ def design_framing(design: Design) -> Framing:
     from synthesis.profiles import load_profile
 
     agents = {b.agent for b in design.bases if b.agent is not None}
-    return framing_for(load_profile(design.profile), [load_agent(a) for a in sorted(agents)])
+    agents |= {c.agent for c in design.conditions if c.agent is not None}
+    profiles = {design.profile} | {c.profile for c in design.conditions if c.profile is not None}
+    framings = [framing_for(load_profile(p), [load_agent(a) for a in sorted(agents)])
+                for p in sorted(profiles)]
+    # conditions with other profiles: one camera that keeps every profile's gesture space in view
+    scales = tuple(dict.fromkeys(s for f in framings for s in f.scales))
+    return Framing(scales, max(f.reach_fraction for f in framings))
 
 
 def synthesize_clip(design: Design, spec: ClipSpec) -> Animation:
@@ -86,14 +93,17 @@ def synthesize_clip(design: Design, spec: ClipSpec) -> Animation:
 
     base = design.base(spec.base)
     fps = float(design.render.fps)
+    profile, agent = design.profile, base.agent
+    if spec.condition is not None:  # a compared system: its own profile and agent where it sets them
+        cond = design.condition(spec.condition)
+        profile, agent = cond.profile or profile, cond.agent or agent
     if base.kind == "gesture":
         # synthesize_gesture treats a lone gesture as one act of full activation, so the oac
         # filter (activation > 1 - oac) already gives the rest pose held at oac = 0.
         return synthesis.synthesize_gesture(
-            base.source, expressivity=spec.values(), profile=design.profile, agent=base.agent,
-            fps=fps)
+            base.source, expressivity=spec.values(), profile=profile, agent=agent, fps=fps)
     return synthesis.synthesize_utterance(
-        base.source, agent=base.agent, expressivity=spec.values(), profile=design.profile, fps=fps)
+        base.source, agent=agent, expressivity=spec.values(), profile=profile, fps=fps)
 
 
 def clip_features(anim: Animation) -> dict[str, float]:
@@ -258,8 +268,10 @@ def build_stimuli(design_path: str | Path, out_dir: str | Path, workers: int | N
     report = check_stimuli(out, manifest=manifest)  # before writing: never a manifest unchecked
     for p in manifest["pairs"]:
         p["check"] = report.pair_results.get(p["id"], {"passed": True, "reasons": []})
+    for t in manifest["trial_sets"]:
+        t["check"] = report.set_results.get(t["id"], {"passed": True, "reasons": []})
     manifest["check"] = {"passed": report.passed, "clip_problems": report.clip_problems,
-                         "failed_pairs": report.failed_pairs}
+                         "failed_pairs": report.failed_pairs, "failed_sets": report.failed_sets}
     mpath = write_manifest(out, manifest)
     log.unlink(missing_ok=True)  # everything is in the manifest now
     return BuildReport(out, mpath, len(specs), len(pairs), rendered, len(specs) - len(jobs),
@@ -303,7 +315,10 @@ def clip_id(spec: ClipSpec, key: str) -> str:
     """
     import hashlib
 
-    spec_digest = hashlib.sha256(repr((spec.base, spec.expressivity)).encode()).hexdigest()
+    asked: tuple[Any, ...] = (spec.base, spec.expressivity)
+    if spec.condition is not None:  # (without one, the ids of every earlier set stay the same)
+        asked = (*asked, spec.condition)
+    spec_digest = hashlib.sha256(repr(asked).encode()).hexdigest()
     return f"{spec.base}-{spec_digest[:6]}{key[:6]}"
 
 
@@ -347,6 +362,10 @@ def _manifest(design: Design, clips: dict[ClipSpec, dict[str, Any]], pairs: list
                 "a": p.a.values()[p.dimension], "b": p.b.values()[p.dimension]},
             "feature_differences": {k: round(fb[k] - fa[k], 6) for k in fa if k in fb},
         })
+    set_records = [{
+        "id": t.id, "base": t.base, "kind": t.kind, "paradigm": t.paradigm, "label": t.label,
+        "clips": [{"role": c.role, "condition": c.condition, "clip": ids[c.clip]} for c in t.clips],
+    } for t in design.trial_sets()]
     checks = design.checks
     return {
         "design": design.name, "design_file": design.path, "description": design.description,
@@ -357,10 +376,32 @@ def _manifest(design: Design, clips: dict[ClipSpec, dict[str, Any]], pairs: list
                           "tolerances": dict(checks.tolerances),
                           "exempt_others": list(checks.exempt_others),
                           "allow": {d: list(f) for d, f in checks.allow}},
-        "clips": records, "pairs": pair_records,
+        "paradigm": design.paradigm, "paradigm_settings": design.settings(),
+        "conditions": [_condition_record(c) for c in design.conditions],
+        "labels": _label_records(design),
+        "clips": records, "pairs": pair_records, "trial_sets": set_records,
         # pairs not listed because they would repeat another pair's clips (Design.reconciled)
         "reconciled": [{"kept": k, "dropped": d} for k, d in design.reconciled()],
     }
+
+
+def _condition_record(c: Condition) -> dict[str, Any]:
+    return {"name": c.name, "description": c.description, "profile": c.profile, "agent": c.agent,
+            "preset": c.preset, "expressivity": dict(c.expressivity)}
+
+
+def _label_records(design: Design) -> list[dict[str, Any]]:
+    """An intent_ranking design's labels with the plain-words description the page shows."""
+    if design.paradigm != "intent_ranking":
+        return []
+    from synthesis.presets import preset
+
+    out = []
+    for name in design.settings()["labels"]:
+        p = preset(name)
+        out.append({"name": name, "description": p.description, "source": p.source,
+                    "expressivity": dict(p.values)})
+    return out
 
 
 def _version() -> str:

@@ -25,6 +25,12 @@ class CheckReport:
     clip_problems: list[str] = field(default_factory=list)
     pair_results: dict[str, dict[str, Any]] = field(default_factory=dict)
     kinds: dict[str, str] = field(default_factory=dict)  # pair id -> kind
+    set_results: dict[str, dict[str, Any]] = field(default_factory=dict)  # trial set id -> result
+
+    @property
+    def failed_sets(self) -> list[str]:
+        """Trial sets (other paradigms) whose clips cannot be told apart or leak a cue."""
+        return [sid for sid, r in self.set_results.items() if not r["passed"]]
 
     @property
     def failed_pairs(self) -> list[str]:
@@ -42,12 +48,14 @@ class CheckReport:
 
     @property
     def passed(self) -> bool:
-        return not self.clip_problems and not self.failed_pairs
+        return not self.clip_problems and not self.failed_pairs and not self.failed_sets
 
     def lines(self) -> list[str]:
         out = [f"clip: {p}" for p in self.clip_problems]
         for pid in self.failed_pairs:
             out.extend(f"pair {pid}: {r}" for r in self.pair_results[pid]["reasons"])
+        for sid in self.failed_sets:
+            out.extend(f"trial set {sid}: {r}" for r in self.set_results[sid]["reasons"])
         return out
 
     def warnings(self) -> list[str]:
@@ -91,16 +99,46 @@ def check_clip(root: Path, clip: dict[str, Any], deep: bool = True) -> list[str]
     return problems
 
 
-def check_pair(pair: dict[str, Any], a: dict[str, Any], b: dict[str, Any],
-               claims: dict[str, Any], config: dict[str, Any]) -> dict[str, Any]:
-    """Check one pair; returns {"passed", "reasons", "claim"?}."""
-    reasons: list[str] = []
-    for k in ("duration_s", "fps", "width", "height", "frames"):
-        if a.get(k) != b.get(k):
-            reasons.append(f"clips differ in {k}: {a.get(k)} vs {b.get(k)}")
+def same_presentation(a: dict[str, Any], b: dict[str, Any]) -> list[str]:
+    """Differences between two clips that a viewer could use instead of the motion: length, rate,
+    size, framing."""
+    reasons = [f"clips differ in {k}: {a.get(k)} vs {b.get(k)}"
+               for k in ("duration_s", "fps", "width", "height", "frames") if a.get(k) != b.get(k)]
     fa_, fb_ = (c.get("render", {}).get("framing") for c in (a, b))
     if fa_ != fb_:
         reasons.append(f"clips are framed differently ({fa_} vs {fb_})")
+    return reasons
+
+
+def check_trial_set(tset: dict[str, Any], clips: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """One trial set of a set-based paradigm: every clip presented alike, and no two clips in
+    different roles identical (a ranking of two identical clips measures nothing but position),
+    except the hidden reference, which is the reference condition's clip again by design."""
+    reasons: list[str] = []
+    shown = [(c["role"], c["condition"], clips.get(c["clip"])) for c in tset["clips"]]
+    if any(c is None for _, _, c in shown):
+        return {"passed": False, "reasons": ["unknown clip id"]}
+    first = shown[0][2]
+    for _, _, c in shown[1:]:
+        assert first is not None and c is not None
+        reasons.extend(same_presentation(first, c))
+    seen: dict[str, str] = {}
+    for role, cond, c in shown:
+        assert c is not None
+        if role == "reference":
+            continue
+        other = seen.get(c["sha256"])
+        if other is not None and other != cond:
+            reasons.append(f"{cond} ({role}) and {other} give identical clips: a participant "
+                           "cannot tell them apart")
+        seen.setdefault(c["sha256"], cond)
+    return {"passed": not reasons, "reasons": reasons}
+
+
+def check_pair(pair: dict[str, Any], a: dict[str, Any], b: dict[str, Any],
+               claims: dict[str, Any], config: dict[str, Any]) -> dict[str, Any]:
+    """Check one pair; returns {"passed", "reasons", "claim"?}."""
+    reasons = same_presentation(a, b)
     result: dict[str, Any] = {"passed": True, "reasons": reasons}
     if pair["kind"] == "catch":
         if a["id"] != b["id"] and a["sha256"] != b["sha256"]:
@@ -181,6 +219,8 @@ def check_stimuli(out_dir: str | Path, manifest: dict[str, Any] | None = None,
             report.pair_results[p["id"]] = {"passed": False, "reasons": ["unknown clip id"]}
             continue
         report.pair_results[p["id"]] = check_pair(p, a, b, claims, config)
+    for t in m.get("trial_sets", []):
+        report.set_results[t["id"]] = check_trial_set(t, clips)
     return report
 
 
@@ -191,6 +231,9 @@ def mark_manifest(out_dir: str | Path, report: CheckReport) -> None:
     m = read_manifest(out_dir)
     for p in m["pairs"]:
         p["check"] = report.pair_results.get(p["id"], {"passed": False, "reasons": ["not checked"]})
+    for t in m.get("trial_sets", []):
+        t["check"] = report.set_results.get(t["id"], {"passed": False, "reasons": ["not checked"]})
     m["check"] = {"passed": report.passed, "clip_problems": report.clip_problems,
-                  "failed_pairs": report.failed_pairs, "dropped_examples": report.dropped_examples}
+                  "failed_pairs": report.failed_pairs, "dropped_examples": report.dropped_examples,
+                  "failed_sets": report.failed_sets}
     write_manifest(out_dir, m)

@@ -8,7 +8,7 @@ names the file and the line of the offending key (docs/design-format.md).
 from __future__ import annotations
 
 import random
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal, overload
 
@@ -19,6 +19,17 @@ from common.vocabulary import DIMENSION_DEFAULTS, DIMENSION_RANGES, DIMENSIONS
 from synthesis.errors import SynthesisInputError
 from synthesis.expressivity import expressivity_table
 
+from .paradigms import (
+    CONDITION,
+    PARADIGM_NAMES,
+    PARADIGM_TABLES,
+    Condition,
+    TrialSetSpec,
+    check_paradigm,
+    intent_ranking_sets,
+    pairwise_preference_sets,
+    rating_sets,
+)
 from .render import RENDER_SPEC, RenderSettings
 
 SCHEMES = ("neutral_vs_modified", "low_vs_high")
@@ -72,10 +83,12 @@ class Base:
 
 @dataclass(frozen=True)
 class ClipSpec:
-    """One clip to synthesise and render: a base at a full set of six values."""
+    """One clip to synthesise and render: a base at a full set of six values, and the condition
+    (profile, agent) it is made with when the design compares conditions (None: the design's)."""
 
     base: str
     expressivity: tuple[tuple[str, float], ...]  # all six codes, DIMENSIONS order
+    condition: str | None = None
 
     def values(self) -> dict[str, float]:
         return dict(self.expressivity)
@@ -129,9 +142,40 @@ class Design:
     checks: CheckSettings = field(default_factory=CheckSettings)
     level_overrides: tuple[tuple[str, Levels], ...] = ()
     example_bases: tuple[str, ...] = ()  # held-out bases the instructions' worked examples come from
+    paradigm: str = "dimension_choice"
+    paradigm_settings: tuple[tuple[str, Any], ...] = ()  # the paradigm's table, checked
+    conditions: tuple[Condition, ...] = ()
 
     def base(self, base_id: str) -> Base:
         return next(b for b in self.bases if b.id == base_id)
+
+    def condition(self, name: str) -> Condition:
+        return next(c for c in self.conditions if c.name == name)
+
+    def settings(self) -> dict[str, Any]:
+        """The paradigm's table as plain values (lists for the list-valued keys)."""
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in self.paradigm_settings}
+
+    def trial_sets(self) -> list[TrialSetSpec]:
+        """The trial sets of a set-based paradigm (none for dimension_choice), test bases first,
+        then the practice bases' (kind "practice")."""
+        if self.paradigm == "dimension_choice":
+            return []
+        bases = [(b.id, "test") for b in self.bases if not b.practice_only]
+        bases += [(b.id, "practice") for b in self.bases if b.practice_only and b.id in self.practice_bases]
+        if self.paradigm == "intent_ranking":
+            return intent_ranking_sets(bases, self.settings(), self._set_clip)
+        if self.paradigm == "pairwise_preference":
+            return pairwise_preference_sets(bases, self.conditions, self._set_clip)
+        return rating_sets(bases, self.conditions, self.settings(), self._set_clip)
+
+    def _set_clip(self, base_id: str, _name: str, values: dict[str, float],
+                  condition: str | None) -> ClipSpec:
+        """A trial-set clip: the base's neutral clip with ``values`` set, made under ``condition``."""
+        base = self.base(base_id)
+        vals = self._clip(base).values()
+        vals.update(values)
+        return ClipSpec(base.id, tuple((d, float(vals[d])) for d in DIMENSIONS), condition)
 
     def levels(self, dim: str, base: Base) -> Levels:
         return dict(self.level_overrides).get(dim, default_levels(dim, base.kind))
@@ -157,8 +201,11 @@ class Design:
         return other, neutral
 
     def pairs(self) -> list[PairSpec]:
-        """All pairs in a stable order: test pairs per base and dimension, then catch, practice."""
+        """All pairs in a stable order: test pairs per base and dimension, then catch, practice
+        (dimension_choice only: the other paradigms' trials are :meth:`trial_sets`)."""
         out: list[PairSpec] = []
+        if self.paradigm != "dimension_choice":
+            return out
         for base in self.bases:
             if not base.practice_only:
                 out.extend(self._test_pairs(base))
@@ -249,11 +296,14 @@ class Design:
         return skipped if dropped else out
 
     def clips(self) -> list[ClipSpec]:
-        """Unique clips needed by all pairs, in first-use order."""
+        """Unique clips needed by all pairs and trial sets, in first-use order."""
         seen: dict[ClipSpec, None] = {}
         for p in self.pairs():
             seen.setdefault(p.a)
             seen.setdefault(p.b)
+        for t in self.trial_sets():
+            for c in t.clips:
+                seen.setdefault(c.clip)
         return list(seen)
 
 
@@ -301,6 +351,10 @@ DESIGN = Table({
     "render": RENDER,
     "checks": CHECKS,
     "bases": list_of(BASE, REQUIRED, min_len=1),
+    "paradigm": choice(PARADIGM_NAMES, "dimension_choice",
+                       doc="what a trial asks; the paradigms are described in docs/design-format.md"),
+    "conditions": list_of(CONDITION, [], doc="[[conditions]]: the systems a preference or rating design compares"),
+    **{name: replace(table, optional=True) for name, table in PARADIGM_TABLES.items()},
 })
 """A design file: every key, type, range and default (docs/design-format.md)."""
 
@@ -354,6 +408,17 @@ def _build(v: dict[str, Any], doc: TomlDoc, path: Path) -> Design:
                        "stimuli with their answers; set practice_only = true on it or name a "
                        "practice_only base", "example_bases")
 
+    paradigm = v["paradigm"]
+    for name in PARADIGM_TABLES:
+        if v[name] is not None and name != paradigm:
+            raise fail(f"[{name}] is the table of paradigm {name!r}, but paradigm = {paradigm!r}",
+                       name)
+    paradigm_table = v[paradigm] if paradigm in PARADIGM_TABLES else None
+    if paradigm_table is None and paradigm in PARADIGM_TABLES:
+        paradigm_table = PARADIGM_TABLES[paradigm].parse({}, doc, (paradigm,), DesignError)
+    conditions = tuple(_condition(c, i, path, fail) for i, c in enumerate(v["conditions"]))
+    check_paradigm(paradigm, paradigm_table or {}, conditions, fail)
+
     design = Design(
         path=str(path), name=v["name"] or path.stem, description=v["description"], seed=v["seed"],
         profile=v["profile"], scheme=v["scheme"], dimensions=tuple(v["dimensions"]),
@@ -361,7 +426,10 @@ def _build(v: dict[str, Any], doc: TomlDoc, path: Path) -> Design:
         catch_per_base=v["catch_per_base"], practice=v["practice"], practice_bases=tuple(pbases),
         bases=tuple(bases), render=settings, lead_in_s=rt["lead_in_s"], tail_s=rt["tail_s"],
         speech=rt["speech"], checks=checks, level_overrides=tuple(overrides),
-        example_bases=tuple(ebases))
+        example_bases=tuple(ebases), paradigm=paradigm,
+        paradigm_settings=tuple((k, tuple(x) if isinstance(x, list) else x)
+                                for k, x in (paradigm_table or {}).items()),
+        conditions=conditions)
     for b in bases:  # every pair must be realisable with the levels in force
         for dim in b.dimensions or design.dimensions:
             lv = design.levels(dim, b)
@@ -369,6 +437,25 @@ def _build(v: dict[str, Any], doc: TomlDoc, path: Path) -> Design:
                 raise fail(f"dimension {dim} has no contrast for base {b.id!r}", "bases",
                            ids.index(b.id))
     return design
+
+
+def _condition(raw: dict[str, Any], i: int, path: Path, fail: Any) -> Condition:
+    """A checked [[conditions]] table; its agent file is relative to the design and must exist."""
+    agent = raw["agent"]
+    if agent is not None:
+        resolved = (path.parent / agent).resolve()
+        if not resolved.is_file():
+            raise fail(f"file not found: {resolved}", "conditions", i, "agent")
+        agent = str(resolved)
+    if raw["profile"] is not None:
+        from synthesis.profiles import load_profile
+
+        try:
+            load_profile(raw["profile"])
+        except (SynthesisInputError, ValueError) as e:
+            raise fail(str(e), "conditions", i, "profile") from None
+    vals = tuple((k, x) for k, x in raw["expressivity"].items() if x is not None)
+    return Condition(raw["name"], raw["description"], raw["profile"], agent, raw["preset"], vals)
 
 
 def _levels(dim: str, lv: dict[str, Any], fail: Any) -> Levels:

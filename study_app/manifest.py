@@ -104,6 +104,13 @@ def load_manifest(stimuli_dir: str | Path) -> Manifest:
         raise ManifestError(f"{mpath}:{e.lineno}: invalid JSON: {e.msg}") from None
     if not isinstance(data, dict) or not isinstance(data.get("clips"), list) or not isinstance(data.get("pairs"), list):
         raise ManifestError(f"{mpath}: expected an object with lists 'clips' and 'pairs'")
+    paradigm = data.get("paradigm", "dimension_choice")
+    if paradigm != "dimension_choice":
+        # The set-based paradigms' trial pages, assignment and export are not built yet (issue
+        # 11): serving such a set as study 1 would show no trial, so say so instead.
+        raise ManifestError(f"{mpath}: paradigm {paradigm!r}: the study app runs "
+                            "'dimension_choice' stimulus sets only so far; the set can be built, "
+                            "checked and previewed, not yet served")
     clips: dict[str, Clip] = {}
     for i, c in enumerate(data["clips"]):
         where = f"{mpath}: clips[{i}]"
