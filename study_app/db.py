@@ -25,29 +25,17 @@ from contextlib import contextmanager, nullcontext
 from pathlib import Path
 from typing import Any, TypeVar
 
-from sqlalchemy import Connection, Engine, create_engine, event, select, text
+from sqlalchemy import Connection, Engine, create_engine, event, inspect, select, text
 from sqlalchemy.exc import DisconnectionError, IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
-from .models import SCHEMA_VERSION, Base, SchemaVersion
+from .models import SCHEMA_VERSION, SchemaVersion
 
 DEFAULT_DB_URL = "sqlite:///gesturelab.db"
 
-# version -> SQL statements that bring version-1 to version (additive only: new tables via
-# create_all, new nullable columns via ALTER TABLE ... ADD COLUMN).
-MIGRATIONS: dict[int, list[str]] = {
-    # v2: what issue 9 asked to be measured and exported (docs/study-app.md, "Schema versions")
-    2: ["ALTER TABLE participants ADD COLUMN preflight JSON",
-        "ALTER TABLE trials ADD COLUMN duration_a_s FLOAT",
-        "ALTER TABLE trials ADD COLUMN duration_b_s FLOAT",
-        "ALTER TABLE responses ADD COLUMN rt_shown_ms INTEGER",
-        "ALTER TABLE responses ADD COLUMN visible_a FLOAT",
-        "ALTER TABLE responses ADD COLUMN visible_b FLOAT"],
-    # v3: shared limits and revocable sessions (issue 10); login_attempts comes from create_all
-    3: ["ALTER TABLE participants ADD COLUMN address_hash VARCHAR(64)",
-        "CREATE INDEX IF NOT EXISTS ix_participants_address_hash ON participants (address_hash)",
-        "ALTER TABLE admins ADD COLUMN session_generation INTEGER NOT NULL DEFAULT 0"],
-}
+MIGRATIONS_DIR = Path(__file__).parent / "migrations"
+# Schema version -> the Alembic revision that brings a database to it (study_app/migrations/versions).
+REVISIONS: dict[int, str] = {1: "0001", 2: "0002", 3: "0003"}
 
 
 def normalise_url(url: str) -> str:
@@ -127,21 +115,53 @@ def _ping_when_idle(engine: Engine) -> None:
             raise DisconnectionError(f"pooled connection is dead: {e}") from e
 
 
+def _alembic_config(connection: Connection) -> Any:
+    from alembic.config import Config
+
+    cfg = Config()
+    cfg.set_main_option("script_location", str(MIGRATIONS_DIR))
+    cfg.attributes["connection"] = connection
+    return cfg
+
+
 def init_schema(engine: Engine) -> int:
-    """Create missing tables and apply pending additive migrations; returns the schema version."""
-    Base.metadata.create_all(engine)
-    with Session(engine) as s, s.begin():
-        current = s.scalar(select(SchemaVersion.version).order_by(SchemaVersion.version.desc()).limit(1))
-        if current is None:
-            s.add(SchemaVersion(version=SCHEMA_VERSION))
-            return SCHEMA_VERSION
-        if current > SCHEMA_VERSION:
-            raise RuntimeError(f"database schema version {current} is newer than this software "
-                               f"({SCHEMA_VERSION}); upgrade gesturelab")
-        for v in range(current + 1, SCHEMA_VERSION + 1):
-            for stmt in MIGRATIONS.get(v, []):
-                s.execute(text(stmt))
-            s.add(SchemaVersion(version=v))
+    """Create the schema or upgrade it in place with the Alembic migrations; returns its version.
+
+    Three cases: a new database runs every revision; one Alembic has migrated before runs the
+    revisions it lacks; one from before Alembic (its ``schema_version`` table says 1, 2 or 3) is
+    first stamped at the matching revision. The whole upgrade runs in one transaction holding the
+    write lock (SQLite BEGIN IMMEDIATE, a PostgreSQL advisory lock), so processes starting at
+    once upgrade one after the other and a failed migration leaves the database as it was.
+    """
+    from alembic import command
+    from alembic.script import ScriptDirectory
+    from alembic.util import CommandError
+
+    head = REVISIONS[SCHEMA_VERSION]
+    with engine.execution_options(sqlite_immediate=True).begin() as conn:
+        if conn.dialect.name == "postgresql":
+            conn.execute(text("SELECT pg_advisory_xact_lock(20051)"))  # one upgrader at a time
+        cfg = _alembic_config(conn)
+        tables = set(inspect(conn).get_table_names())
+        recorded = None
+        if "schema_version" in tables:
+            recorded = conn.scalar(select(SchemaVersion.version).order_by(
+                SchemaVersion.version.desc()).limit(1))
+            if recorded is not None and recorded > SCHEMA_VERSION:
+                raise RuntimeError(f"database schema version {recorded} is newer than this "
+                                   f"software ({SCHEMA_VERSION}); upgrade gesturelab")
+        if "alembic_version" in tables:
+            current = conn.scalar(text("SELECT version_num FROM alembic_version"))
+            known = {s.revision for s in ScriptDirectory.from_config(cfg).walk_revisions()}
+            if current is not None and current not in known:
+                raise RuntimeError(f"database schema revision {current} is newer than this "
+                                   f"software (head {head}); upgrade gesturelab")
+        elif recorded is not None:  # migrated by hand before Alembic: stamp, then upgrade
+            command.stamp(cfg, REVISIONS[recorded])
+        try:
+            command.upgrade(cfg, head)
+        except CommandError as e:
+            raise RuntimeError(f"cannot migrate the database schema: {e}") from e
     return SCHEMA_VERSION
 
 

@@ -15,6 +15,14 @@ from stimuli.design import ClipSpec, DesignError, load_design
 
 ROOT = Path(__file__).resolve().parents[2]
 
+TINY_RENDER = """[render]
+width = 64
+height = 48
+fps = 10
+lead_in_s = 0.0
+tail_s = 0.1
+"""
+
 RANKING = """
 name = "rank"
 paradigm = "intent_ranking"
@@ -25,13 +33,7 @@ labels = ["abrupt", "calm"{more}]
 mismatched = 1
 believability = true
 
-[render]
-width = 64
-height = 48
-fps = 10
-lead_in_s = 0.0
-tail_s = 0.1
-
+{render}
 [[bases]]
 id = "g1"
 gesture = "beat_down"
@@ -56,17 +58,13 @@ name = "{second}"
 profile = "{second_profile}"
 {extra}
 
-[render]
-width = 64
-height = 48
-fps = 10
-lead_in_s = 0.0
-tail_s = 0.1
-
+{render}
 [[bases]]
 id = "g1"
 gesture = "beat_down"
 """
+
+RANKING, PREFERENCE = (t.replace("{render}", TINY_RENDER) for t in (RANKING, PREFERENCE))
 
 
 def ranking(tmp_path: Path, more: str = "", bases: str = "") -> Path:

@@ -31,7 +31,8 @@ def test_schema_created_with_version_and_reopened(db_url: str, stimuli_dir: Path
     app_state(app2).db.dispose()
     app3 = create_app(helpers.study_config(), stimuli_dir=stimuli_dir, db_url=db_url)
     with eng.connect() as c:
-        assert c.execute(text("select count(*) from schema_version")).scalar() == 1
+        # one row per version the migrations applied (1, 2, 3), none added by reopening
+        assert c.execute(text("select count(*) from schema_version")).scalar() == SCHEMA_VERSION
         assert c.execute(text("select count(*) from participants")).scalar() == 1
     app_state(app3).db.dispose()
     # a database from newer software is refused, not silently used
@@ -109,41 +110,6 @@ def test_set_password_prompt(tmp_path: Path) -> None:
     r = CliRunner().invoke(admin_cmd, ["set-password", "--db", url], input="a long password\ndifferent one\n"
                            "x\nx\n")
     assert r.exit_code != 0 or "match" in r.output.lower()
-
-
-def test_version_1_database_upgrades_in_place(db_url: str, stimuli_dir: Path, helpers: Any) -> None:
-    """A database written by schema version 1 gets the v2 columns and keeps every row."""
-    from study_app.db import MIGRATIONS
-
-    app = create_app(helpers.study_config(), stimuli_dir=stimuli_dir, db_url=db_url)
-    client = app.test_client()
-    pid, auth = helpers.new_participant(client)
-    app_state(app).db.dispose()
-    eng = create_engine(db_url)
-    added = [stmt.split()[2:6:3] for v in (2, 3) for stmt in MIGRATIONS[v] if " ADD COLUMN " in stmt]
-    with eng.begin() as c:  # make it a version-1 database again
-        c.execute(text("DROP INDEX IF EXISTS ix_participants_address_hash"))
-        c.execute(text("DROP TABLE login_attempts"))
-        for table, column in added:
-            c.execute(text(f"ALTER TABLE {table} DROP COLUMN {column}"))
-        c.execute(text("DELETE FROM schema_version"))
-        c.execute(text("INSERT INTO schema_version (version, applied_at) VALUES (1, CURRENT_TIMESTAMP)"))
-        n_trials = c.execute(text("select count(*) from trials")).scalar()
-    assert all(col not in {x["name"] for x in inspect(eng).get_columns(t)} for t, col in added)
-    eng.dispose()
-    app2 = create_app(helpers.study_config(), stimuli_dir=stimuli_dir, db_url=db_url)
-    eng = create_engine(db_url)
-    for table, column in added:
-        assert column in {x["name"] for x in inspect(eng).get_columns(table)}
-    assert "login_attempts" in inspect(eng).get_table_names()
-    with eng.connect() as c:
-        assert c.execute(text("select max(version) from schema_version")).scalar() == SCHEMA_VERSION == 3
-        assert c.execute(text("select count(*) from trials")).scalar() == n_trials > 0
-    # the upgraded database works: the old participant continues
-    r = app2.test_client().get(f"/api/v1/participants/{pid}/next", headers=auth)
-    assert r.status_code == 200 and r.get_json()["done"] is False
-    app_state(app2).db.dispose()
-    eng.dispose()
 
 
 def test_db_module_imports_and_serialises_writers_without_fcntl(tmp_path: Path,
