@@ -27,14 +27,10 @@ from itertools import combinations
 from typing import Any
 
 from common.spec import REQUIRED, Table, choice, flag, integer, list_of, text
-from common.vocabulary import DIMENSIONS
+from common.vocabulary import DIMENSIONS, PARADIGMS
 from synthesis.expressivity import expressivity_table
 
-PARADIGM_NAMES = ("dimension_choice", "intent_ranking", "pairwise_preference", "rating")
-"""Mirrors common.vocabulary.PARADIGMS (the design file's ``paradigm``)."""
-
-RANKING_ROLES = ("label", "generic", "mismatch")
-SET_ROLES = (*RANKING_ROLES, "condition", "reference", "anchor")
+PARADIGM_NAMES = PARADIGMS  # the design file's ``paradigm``
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ from werkzeug.middleware.proxy_fix import ProxyFix
 from .assign import check_design
 from .config import MAX_TRUSTED_PROXIES, ConfigError, StudyConfig, config_from
 from .db import DEFAULT_DB_URL, Database
-from .manifest import ManifestError, load_manifest
+from .manifest import ManifestError, load_manifest, require_servable
 from .state import AppState, install_state
 
 __all__ = ["create_app", "ConfigError", "ManifestError", "StudyConfig"]
@@ -76,6 +76,7 @@ def create_app(config: Mapping[str, Any] | str | Path | StudyConfig | None = Non
         raise ConfigError(f"{cfg.source or 'config'}: no stimulus directory: set study.stimuli, "
                           "pass --stimuli or set GESTURELAB_STIMULI")
     manifest = load_manifest(stim)
+    require_servable(manifest)
     try:
         check_design(cfg, manifest)
     except ValueError as e:

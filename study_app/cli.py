@@ -118,7 +118,7 @@ def audit(stimuli: str | None, config: str | None, n: int | None, margin: float 
     each list's balance (directions as shown, A/B swaps, sides, dimensions, repeated clips)."""
     from .assign import check_design
     from .config import config_from
-    from .manifest import load_manifest
+    from .manifest import load_manifest, require_servable
 
     try:
         cfg = config_from(config)
@@ -126,6 +126,7 @@ def audit(stimuli: str | None, config: str | None, n: int | None, margin: float 
         if stim is None:
             raise ConfigError("no stimulus directory: pass --stimuli or set study.stimuli in --config")
         manifest = load_manifest(stim)
+        require_servable(manifest)
         check_design(cfg, manifest)
     except (ConfigError, ManifestError, ValueError) as e:
         _fail(str(e))

@@ -14,6 +14,8 @@ from functools import cached_property
 from pathlib import Path
 from typing import Any
 
+from common.vocabulary import PARADIGMS, SET_ROLES
+
 from .config import DIMENSIONS
 
 
@@ -55,6 +57,27 @@ PAIR_KINDS = ("test", "catch", "practice", "example")
 
 
 @dataclass(frozen=True)
+class SetClip:
+    """One clip of a trial set and the role it plays (stimuli/paradigms.py names the roles)."""
+
+    clip: str
+    role: str
+    condition: str
+
+
+@dataclass(frozen=True)
+class TrialSet:
+    """The clips one trial of a set-based paradigm shows (intent ranking, preference, rating)."""
+
+    id: str
+    base: str
+    kind: str           # test | practice
+    paradigm: str
+    clips: tuple[SetClip, ...]
+    label: str | None = None   # intent_ranking: the preset whose description is shown
+
+
+@dataclass(frozen=True)
 class Manifest:
     root: Path
     clips: dict[str, Clip]
@@ -62,6 +85,10 @@ class Manifest:
     # (kept pair id, dropped pair id): pairs that showed the same two clips for the same dimension
     # (e.g. oac "up" = "down" reversed); the assignment shows the kept one in both orders.
     reconciled: tuple[tuple[str, str], ...] = ()
+    paradigm: str = "dimension_choice"
+    trial_sets: dict[str, TrialSet] = field(default_factory=dict)
+    paradigm_settings: dict[str, Any] = field(default_factory=dict)
+    labels: dict[str, str] = field(default_factory=dict)  # intent_ranking: label -> description
     # clips by cache key, filled in by load_manifest
     _keys: dict[str, Clip] = field(default_factory=dict, init=False, repr=False, compare=False)
 
@@ -92,6 +119,19 @@ class Manifest:
         return list(self._held_out)
 
 
+def require_servable(m: Manifest) -> None:
+    """Refuse a stimulus set the app cannot run yet, with the reason.
+
+    The set-based paradigms load (their trial sets are parsed and checked, and
+    `study_app.sets.plan_sets` orders them), but their trial pages, answers and export are not
+    built yet (issue 11): serving such a set as study 1 would show no trial at all.
+    """
+    if m.paradigm != "dimension_choice":
+        raise ManifestError(f"{m.root / 'manifest.json'}: paradigm {m.paradigm!r}: the study app "
+                            "serves 'dimension_choice' stimulus sets only so far; this set can be "
+                            "built, checked and previewed, not yet served")
+
+
 def load_manifest(stimuli_dir: str | Path) -> Manifest:
     """Read DIR/manifest.json; pairs whose check failed are dropped (never served)."""
     root = Path(stimuli_dir).resolve()
@@ -105,12 +145,8 @@ def load_manifest(stimuli_dir: str | Path) -> Manifest:
     if not isinstance(data, dict) or not isinstance(data.get("clips"), list) or not isinstance(data.get("pairs"), list):
         raise ManifestError(f"{mpath}: expected an object with lists 'clips' and 'pairs'")
     paradigm = data.get("paradigm", "dimension_choice")
-    if paradigm != "dimension_choice":
-        # The set-based paradigms' trial pages, assignment and export are not built yet (issue
-        # 11): serving such a set as study 1 would show no trial, so say so instead.
-        raise ManifestError(f"{mpath}: paradigm {paradigm!r}: the study app runs "
-                            "'dimension_choice' stimulus sets only so far; the set can be built, "
-                            "checked and previewed, not yet served")
+    if paradigm not in PARADIGMS:
+        raise ManifestError(f"{mpath}: paradigm {paradigm!r} is not one of {', '.join(PARADIGMS)}")
     clips: dict[str, Clip] = {}
     for i, c in enumerate(data["clips"]):
         where = f"{mpath}: clips[{i}]"
@@ -162,9 +198,48 @@ def load_manifest(stimuli_dir: str | Path) -> Manifest:
             raise ManifestError(f"{where}: duplicate pair id {pair.id!r}")
         pairs[pair.id] = pair
     pairs, reconciled = reconcile(pairs)
-    m = Manifest(root, clips, pairs, reconciled)
+    sets = _trial_sets(data.get("trial_sets", []), clips, paradigm, mpath)
+    labels = {str(lab.get("name")): str(lab.get("description", ""))
+              for lab in data.get("labels", []) if isinstance(lab, dict)}
+    settings = data.get("paradigm_settings") if isinstance(data.get("paradigm_settings"), dict) else {}
+    m = Manifest(root, clips, pairs, reconciled, paradigm, sets, dict(settings or {}), labels)
     object.__setattr__(m, "_keys", {c.key: c for c in clips.values()})
     return m
+
+
+def _trial_sets(raw: Any, clips: dict[str, Clip], paradigm: str,
+                mpath: Path) -> dict[str, TrialSet]:
+    """The manifest's trial sets, checked; a set whose build check failed is dropped (never served)."""
+    if not isinstance(raw, list):
+        raise ManifestError(f"{mpath}: trial_sets must be a list")
+    out: dict[str, TrialSet] = {}
+    for i, t in enumerate(raw):
+        where = f"{mpath}: trial_sets[{i}]"
+        try:
+            check = t.get("check")
+            if isinstance(check, dict) and check.get("passed") is False:
+                continue
+            tset = TrialSet(str(t["id"]), str(t.get("base", "")), str(t["kind"]), str(t["paradigm"]),
+                            tuple(SetClip(str(c["clip"]), str(c["role"]), str(c["condition"]))
+                                  for c in t["clips"]),
+                            None if t.get("label") is None else str(t["label"]))
+        except (KeyError, TypeError, ValueError, AttributeError) as e:
+            raise ManifestError(f"{where}: missing or malformed field ({e})") from None
+        if tset.paradigm != paradigm:
+            raise ManifestError(f"{where}: paradigm {tset.paradigm!r} in a {paradigm!r} stimulus set")
+        if tset.kind not in ("test", "practice"):
+            raise ManifestError(f"{where}: kind {tset.kind!r} is not test or practice")
+        if len(tset.clips) < 2:
+            raise ManifestError(f"{where}: a trial set shows at least two clips")
+        for c in tset.clips:
+            if c.clip not in clips:
+                raise ManifestError(f"{where}: clip {c.clip!r} is not in the manifest's clips")
+            if c.role not in SET_ROLES:
+                raise ManifestError(f"{where}: role {c.role!r} is not one of {', '.join(SET_ROLES)}")
+        if tset.id in out:
+            raise ManifestError(f"{where}: duplicate trial set id {tset.id!r}")
+        out[tset.id] = tset
+    return out
 
 
 def reconcile(pairs: dict[str, Pair]) -> tuple[dict[str, Pair], tuple[tuple[str, str], ...]]:

@@ -63,8 +63,9 @@ def test_manifest_rejects_paths_outside_the_directory(tmp_path: Path, stimuli_di
     (lambda d: d["pairs"][0].update(direction=5), "direction"),
     (lambda d: d["clips"][1].pop("sha256"), "clips[1]"),
     (lambda d: d.pop("pairs"), "lists"),
-    (lambda d: d.update(paradigm="intent_ranking"), "paradigm 'intent_ranking': the study app runs "
-                                                    "'dimension_choice' stimulus sets only so far"),
+    (lambda d: d.update(paradigm="ranking"), "paradigm 'ranking' is not one of dimension_choice"),
+    (lambda d: d.update(trial_sets=[{"id": "s", "kind": "test", "paradigm": "dimension_choice",
+                                     "clips": []}]), "trial_sets[0]: a trial set shows at least two clips"),
 ])
 def test_manifest_errors_name_the_entry(tmp_path: Path, stimuli_dir: Path, mutate: Any, words: str) -> None:
     import json
