@@ -265,6 +265,8 @@ def build_stimuli(design_path: str | Path, out_dir: str | Path, workers: int | N
                 bar.close()
 
     manifest = _manifest(design, clips, pairs, cache, out, settings, camera)  # links the clips into out
+    barely = (_perceptibility(design, manifest, clips, pairs, out, camera)
+              if design.perceptibility_enabled else [])
     report = check_stimuli(out, manifest=manifest)  # before writing: never a manifest unchecked
     for p in manifest["pairs"]:
         p["check"] = report.pair_results.get(p["id"], {"passed": True, "reasons": []})
@@ -276,7 +278,35 @@ def build_stimuli(design_path: str | Path, out_dir: str | Path, workers: int | N
     log.unlink(missing_ok=True)  # everything is in the manifest now
     return BuildReport(out, mpath, len(specs), len(pairs), rendered, len(specs) - len(jobs),
                        time.perf_counter() - t0, desc, report, report.failed_pairs,
-                       design.warnings(), design.reconciled())
+                       design.warnings() + barely, design.reconciled())
+
+
+def _perceptibility(design: Design, manifest: dict[str, Any], clips: dict[ClipSpec, dict[str, Any]],
+                    pairs: list[PairSpec], out: Path, camera: Camera) -> list[str]:
+    """Measure every pair with a dimension (stimuli/perceptibility.py) into its manifest record;
+    the warnings name the pairs under their dimension's threshold."""
+    from .perceptibility import FrameCache, measure_pair
+
+    s = design.render
+    thresholds = dict(design.perceptibility_thresholds)
+    records = {p["id"]: p for p in manifest["pairs"]}
+    files = {c["id"]: out / c["file"] for c in manifest["clips"]}
+    cache = FrameCache()
+    warnings = []
+    for p in sorted(pairs, key=lambda p: (p.base, p.id)):  # one base's clips stay decoded
+        if p.dimension is None:
+            continue
+        rec = records[p.id]
+        figures = measure_pair(files[rec["clip_a"]], files[rec["clip_b"]], clips[p.a]["anim"],
+                               clips[p.b]["anim"], camera, s.width, s.height, float(s.fps),
+                               s.background, cache).as_dict()
+        least = thresholds.get(p.dimension, 0.0)
+        rec["perceptibility"] = {**figures, "threshold": least,
+                                 "passed": figures["changed_fraction"] >= least}
+        if figures["changed_fraction"] < least and p.kind != "example":
+            warnings.append(f"pair {p.id}: barely perceptible: {figures['changed_fraction']:.3f} "
+                            f"of the figure's pixels change (threshold {least:g} for {p.dimension})")
+    return warnings
 
 
 def _speech_words(anim: Animation, offset: float) -> list[list[Any]] | None:

@@ -30,6 +30,7 @@ from .paradigms import (
     pairwise_preference_sets,
     rating_sets,
 )
+from .perceptibility import PERCEPTIBILITY
 from .render import RENDER_SPEC, RenderSettings
 
 SCHEMES = ("neutral_vs_modified", "low_vs_high")
@@ -145,6 +146,9 @@ class Design:
     paradigm: str = "dimension_choice"
     paradigm_settings: tuple[tuple[str, Any], ...] = ()  # the paradigm's table, checked
     conditions: tuple[Condition, ...] = ()
+    # [perceptibility]: measure every pair, and the least changed_fraction per dimension
+    perceptibility_enabled: bool = True
+    perceptibility_thresholds: tuple[tuple[str, float], ...] = ()
 
     def base(self, base_id: str) -> Base:
         return next(b for b in self.bases if b.id == base_id)
@@ -354,6 +358,7 @@ DESIGN = Table({
     "paradigm": choice(PARADIGM_NAMES, "dimension_choice",
                        doc="what a trial asks; the paradigms are described in docs/design-format.md"),
     "conditions": list_of(CONDITION, [], doc="[[conditions]]: the systems a preference or rating design compares"),
+    "perceptibility": PERCEPTIBILITY,
     **{name: replace(table, optional=True) for name, table in PARADIGM_TABLES.items()},
 })
 """A design file: every key, type, range and default (docs/design-format.md)."""
@@ -429,7 +434,8 @@ def _build(v: dict[str, Any], doc: TomlDoc, path: Path) -> Design:
         example_bases=tuple(ebases), paradigm=paradigm,
         paradigm_settings=tuple((k, tuple(x) if isinstance(x, list) else x)
                                 for k, x in (paradigm_table or {}).items()),
-        conditions=conditions)
+        conditions=conditions, perceptibility_enabled=v["perceptibility"]["enabled"],
+        perceptibility_thresholds=tuple(v["perceptibility"]["thresholds"].items()))
     for b in bases:  # every pair must be realisable with the levels in force
         for dim in b.dimensions or design.dimensions:
             lv = design.levels(dim, b)

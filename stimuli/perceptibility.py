@@ -1,0 +1,143 @@
+"""Perceptibility of a pair: how much of the difference between its clips a viewer could see.
+
+Why beside the manipulation check (stimuli/check.py): that check asks whether a pair moves the
+motion feature its dimension claims (LDLJ, hand closure, ...), and a 5 % change of a smoothness
+index passes it while nobody can see it. These figures are measured where the viewer looks:
+
+- ``changed_fraction``: in the rendered, encoded clips, the share of the figure's pixels that
+  differ visibly between A and B (any channel by more than ``PIXEL_STEP`` of 255), averaged over
+  the frames; "the figure" is every pixel that differs from the background in some frame of
+  either clip, so a small figure on a big frame is not diluted by empty background;
+- ``image_diff``: the mean absolute difference of those pixels (0 = identical, 1 = black vs white);
+- ``wrist_speed_diff``: the mean absolute difference of the two wrists' on-screen speeds, frame by
+  frame, in frame heights per second (timing and fluidity show here before they show in pixels);
+- ``hand_size_change``: the relative change of the hand's on-screen size (the area of the box
+  around its joints' projections), mean over the clip (a fist vs an open hand).
+
+The build records the figures per pair in the manifest and reports the pairs whose
+``changed_fraction`` is under the design's threshold for their dimension (``[perceptibility]``,
+docs/design-format.md), so a researcher sees which contrasts a participant could miss before
+running the study, and the analysis can relate recognition to them.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from common.spec import Table, flag, number
+from common.vocabulary import DIMENSIONS
+from synthesis.animation import Animation
+
+from .encode import read_frames
+from .render import Camera
+
+PIXEL_STEP = 25  # of 255: a change a viewer notices on a flat-shaded figure (about 10 %)
+BACKGROUND_STEP = 24  # of 255 * 3 over the channels: a pixel belongs to the figure
+
+PERCEPTIBILITY = Table({
+    "enabled": flag(True, doc="measure every pair after the build"),
+    "thresholds": Table({d: number(0, 1, 0.02) for d in DIMENSIONS}, what="dimension",
+                        doc="the least changed_fraction a pair of each dimension should reach"),
+}, what="perceptibility key")
+"""The design's ``[perceptibility]`` table."""
+
+
+@dataclass(frozen=True)
+class Perceptibility:
+    changed_fraction: float
+    image_diff: float
+    wrist_speed_diff: float
+    hand_size_change: float
+
+    def as_dict(self) -> dict[str, float]:
+        return {k: round(float(getattr(self, k)), 6) for k in self.__dataclass_fields__}
+
+
+def figure_mask(frames: list[np.ndarray], background: tuple[float, ...]) -> np.ndarray:
+    """Pixels that differ from the background colour in some frame."""
+    bg = np.asarray([round(c * 255) for c in background[:3]], dtype=np.int16)
+    mask = np.zeros(frames[0].shape[:2], dtype=bool)
+    for f in frames:
+        mask |= np.abs(f.astype(np.int16) - bg).sum(axis=2) > BACKGROUND_STEP
+    return mask
+
+
+def image_measures(a: list[np.ndarray], b: list[np.ndarray],
+                   background: tuple[float, ...]) -> tuple[float, float]:
+    """(changed_fraction, image_diff) of two clips of equal length (see the module doc)."""
+    n = min(len(a), len(b))
+    if n == 0:
+        return 0.0, 0.0
+    mask = figure_mask(a[:n], background) | figure_mask(b[:n], background)
+    area = int(mask.sum())
+    if area == 0:
+        return 0.0, 0.0
+    changed, diff = 0.0, 0.0
+    for fa, fb in zip(a[:n], b[:n], strict=True):
+        d = np.abs(fa.astype(np.int16) - fb.astype(np.int16))[mask]
+        changed += float((d.max(axis=1) > PIXEL_STEP).mean())
+        diff += float(d.mean()) / 255.0
+    return changed / n, diff / n
+
+
+def _screen(anim: Animation, camera: Camera, joints: list[str], width: int,
+            height: int) -> np.ndarray:
+    """(frames, joints, 2) pixel positions of ``joints``."""
+    idx = [anim.skeleton.index[j] for j in joints]
+    pts = anim.global_positions[:, idx]
+    flat = camera.project(pts.reshape(-1, 3), width, height)
+    return flat.reshape(pts.shape[0], len(idx), 2)
+
+
+def motion_measures(a: Animation, b: Animation, camera: Camera, width: int, height: int,
+                    fps: float) -> tuple[float, float]:
+    """(wrist_speed_diff in frame heights/s, hand_size_change) of two padded animations."""
+    n = min(a.n_frames, b.n_frames)
+    speed_diff, sizes = 0.0, []
+    for side, s in (("right", "r"), ("left", "l")):
+        wa, wb = (_screen(x, camera, [f"{s}_wrist"], width, height)[:n, 0] for x in (a, b))
+        va = np.linalg.norm(np.diff(wa, axis=0), axis=1) * fps / height
+        vb = np.linalg.norm(np.diff(wb, axis=0), axis=1) * fps / height
+        speed_diff = max(speed_diff, float(np.mean(np.abs(va - vb))) if len(va) else 0.0)
+        hand = [f"{s}_wrist", *a.skeleton.finger_joint_names(side)]
+        pair = []
+        for x in (a, b):
+            p = _screen(x, camera, hand, width, height)[:n]
+            extent = p.max(axis=1) - p.min(axis=1)
+            pair.append(float(np.mean(extent[:, 0] * extent[:, 1])))
+        sizes.append(abs(pair[1] - pair[0]) / max(pair[0], 1e-9))
+    return speed_diff, max(sizes)
+
+
+class FrameCache:
+    """Decoded clips, a few at a time: a set's neutral clip is in many pairs, and a whole set's
+    frames would not fit in memory at 640x480."""
+
+    def __init__(self, size: int = 4) -> None:
+        self._items: OrderedDict[Path, list[np.ndarray]] = OrderedDict()
+        self.size = size
+
+    def frames(self, path: Path) -> list[np.ndarray]:
+        if path in self._items:
+            self._items.move_to_end(path)
+            return self._items[path]
+        frames, _ = read_frames(path)
+        self._items[path] = frames
+        while len(self._items) > self.size:
+            self._items.popitem(last=False)
+        return frames
+
+
+def measure_pair(path_a: Path, path_b: Path, anim_a: Animation, anim_b: Animation,
+                 camera: Camera, width: int, height: int, fps: float,
+                 background: tuple[float, ...], cache: FrameCache | None = None) -> Perceptibility:
+    """Every figure of one pair, from its encoded clips and their (padded) animations."""
+    load: Callable[[Path], list[np.ndarray]] = (cache or FrameCache(2)).frames
+    changed, diff = image_measures(load(path_a), load(path_b), background)
+    speed, hand = motion_measures(anim_a, anim_b, camera, width, height, fps)
+    return Perceptibility(changed, diff, speed, hand)
