@@ -69,8 +69,11 @@ def build_analyze_command(url_loader: Callable[[str], pd.DataFrame] | None = Non
     @click.option("--seed", default=0, show_default=True, type=int, help="Bootstrap seed.")
     @click.option("--mixed/--no-mixed", default=None,
                   help="Fit the mixed model (default: only up to 10000 test trials).")
+    @click.option("--pairs", "pairs_table", type=click.Path(dir_okay=False, path_type=Path),
+                  help="The stimulus set's pairs table (`gesturelab stimuli pairs DIR -o pairs.csv`): "
+                       "recognition against perceptibility.")
     def run(source: str, out_dir: Path, config: Path | None, chance: float | None, bootstrap: int,
-            seed: int, mixed: bool | None) -> None:
+            seed: int, mixed: bool | None, pairs_table: Path | None) -> None:
         """Analyse SOURCE (an export CSV, or a study database URL) into the report folder OUT.
 
         Exit code 3 when every participant was excluded: the report then says so and why.
@@ -92,8 +95,15 @@ def build_analyze_command(url_loader: Callable[[str], pd.DataFrame] | None = Non
             raise click.ClickException(f"{source}: no such file")
         if config is not None and not config.is_file():
             raise click.ClickException(f"{config}: study config not found")
+        from .perceptibility import PairTableError, load_pairs
+
         try:
-            result = analyze(data, out_dir, config=config, chance=chance, bootstrap=bootstrap, seed=seed, mixed=mixed)
+            pairs = load_pairs(pairs_table) if pairs_table is not None else None
+        except PairTableError as exc:
+            raise click.ClickException(str(exc)) from None
+        try:
+            result = analyze(data, out_dir, config=config, chance=chance, bootstrap=bootstrap, seed=seed,
+                             mixed=mixed, pairs=pairs)
         except NoParticipantLeftError as exc:
             # the report is written and says so; a distinct exit code lets scripts stop here
             click.echo(f"{exc}\nreport: {Path(out_dir) / 'report.html'}", err=True)

@@ -22,6 +22,7 @@ _TITLES = {
     "confusion": "Answered dimension by true dimension (row proportions)",
     "magnitude": "Strict recognition rate by magnitude of the change",
     "rt": "Reaction times of test trials",
+    "perceptibility": "Strict recognition per pair against the share of the figure that changes",
 }
 
 
@@ -130,11 +131,29 @@ def rt_figure(rt_ms: np.ndarray, correct: np.ndarray, floor_ms: float) -> Figure
     return fig
 
 
+def perceptibility_figure(pairs: pd.DataFrame) -> Figure:
+    """One point per pair: changed share of the figure (log axis) vs strict recognition, by dimension."""
+    fig = Figure(figsize=(7, 4))
+    ax = fig.add_subplot()
+    shown = pairs.dropna(subset=["changed_fraction"])
+    for dim, g in shown.groupby("dimension"):
+        ax.scatter(g["changed_fraction"].clip(lower=1e-4), g["strict_rate"], label=str(dim), s=18 + 2 * g["n"])
+    ax.set_xscale("log")
+    ax.set_xlabel("share of the figure's pixels that change between the clips")
+    ax.set_ylabel("strict recognition rate")
+    ax.set_ylim(-0.02, 1.02)
+    ax.legend(fontsize=8, ncol=3)
+    return fig
+
+
 def write_figures(out_dir: Path, *, strict: pd.DataFrame, dimension_only: pd.DataFrame,
                   counts: pd.DataFrame, proportions: pd.DataFrame, by_magnitude: pd.DataFrame,
-                  tests: pd.DataFrame, floor_ms: float) -> dict[str, FigureFile]:
+                  tests: pd.DataFrame, floor_ms: float,
+                  perceptibility: pd.DataFrame | None = None) -> dict[str, FigureFile]:
     """Draw and write every report figure under ``out_dir`` (PNG and SVG)."""
     out = {}
+    if perceptibility is not None and perceptibility["changed_fraction"].notna().any():
+        out["perceptibility"] = _save(perceptibility_figure(perceptibility), out_dir, "perceptibility")
     if len(strict):
         out["recognition"] = _save(recognition_figure(strict, dimension_only), out_dir, "recognition")
     if counts.size:

@@ -34,6 +34,7 @@ from .exclude import ExclusionResult, ExclusionRules, apply_exclusions
 from .figures import FigureFile, write_figures
 from .load import load_responses
 from .models import ModelResult, fit_models
+from .perceptibility import PerceptibilityResult, recognition_vs_perceptibility
 from .recognition import (
     BREAKDOWNS,
     BY_COLUMNS,
@@ -150,6 +151,7 @@ class AnalysisResult:
     timings: dict[str, float] = field(default_factory=dict)
     seed: int = 0
     strategies: StrategyAudit | None = None  # rule-based answerers on the export's own lists
+    perceptibility: PerceptibilityResult | None = None  # with a pairs table (--pairs)
 
     @property
     def data(self) -> pd.DataFrame:
@@ -259,12 +261,16 @@ class AnalysisResult:
         if self.strategies is not None:
             csv("strategies", self.strategies.table)
             csv("list_balance", self.strategies.balance)
+        if self.perceptibility is not None:
+            csv("perceptibility", self.perceptibility.pairs)
+            csv("perceptibility_correlations", self.perceptibility.correlations)
         tests = self.data[(self.data["kind"] == "test") & (self.data["true_dimension"] != "")]
         figs = write_figures(
             out / "figures", strict=self.recognition, dimension_only=self.table("dimension", "dimension"),
             counts=self.confusion.counts, proportions=self.confusion.proportions,
             by_magnitude=self.table("dimension_magnitude", "strict"), tests=tests,
-            floor_ms=self.exclusions.rules.rt_floor_ms)
+            floor_ms=self.exclusions.rules.rt_floor_ms,
+            perceptibility=None if self.perceptibility is None else self.perceptibility.pairs)
         for name, f in figs.items():
             paths[f"figure_{name}_png"], paths[f"figure_{name}_svg"] = f.png, f.svg
         self.timings["figures"] = time.perf_counter() - t0
@@ -359,6 +365,18 @@ class AnalysisResult:
                   ("p", "Balance of each list: " + ("every list" if st.lists_balanced else "NOT every list")
                         + " has shown directions, A/B swaps, sides and 'left is more' within one of half "
                         "and no repeated clips (list_balance.csv).")]
+        if self.perceptibility is not None:
+            pc = self.perceptibility
+            b += [("h3", "Recognition against perceptibility"),
+                  ("p", "Per pair, the strict recognition rate against what the stimulus build measured of "
+                        "the difference a viewer could see (changed share of the figure's pixels, on-screen "
+                        "wrist-speed difference, hand size change). Spearman's rank correlation over the "
+                        "pairs, and within each dimension (perceptibility.csv, perceptibility_correlations.csv)."
+                        + (f" {len(pc.unmatched)} test pairs of the export are not in the pairs table."
+                           if pc.unmatched else "")),
+                  ("table", pc.correlations[pc.correlations["scope"] == "all"])]
+            if "perceptibility" in figs:
+                b.append(("figure", figs["perceptibility"]))
         b += [("h3", "Agreement between participants (Fleiss' kappa)"),
               ("p", ", ".join(f"{k} = {_fmt(v)}" for k, v in d.agreement.items()) or "no pair answered by several participants")]
         rules = self.exclusions.rules.as_dict()
@@ -471,8 +489,12 @@ def analyze(
     bootstrap: int = 2000,
     seed: int = 0,
     mixed: bool | None = None,
+    pairs: pd.DataFrame | None = None,
 ) -> AnalysisResult:
     """Run the whole analysis of an export (CSV path or DataFrame); write the report if ``out_dir``.
+
+    ``pairs``: the stimulus set's pairs table (`gesturelab stimuli pairs`, read with
+    :func:`analysis.perceptibility.load_pairs`) adds recognition against perceptibility.
 
     ``rules`` beat the ``[exclusions]`` of ``config``; ``config`` is also hashed into the report.
     ``chance`` overrides the strict chance (1 / n_options). ``mixed``: fit the mixed
@@ -523,10 +545,11 @@ def analyze(
     diag = run_diagnostics(data, rules.rt_floor_ms)
     strategies = audit_strategies(raw)  # all participants: the design, not who was kept
     lap("diagnostics")
+    percept = recognition_vs_perceptibility(data, pairs) if pairs is not None else None
     result = AnalysisResult(source=name, raw=raw, exclusions=excl, recognition=rec, breakdowns=breakdowns,
                             confusion=conf, models=models, bootstrap=boot, diagnostics=diag,
                             chance_override=chance, config=cfg, versions=software_versions(),
-                            timings=timings, seed=seed, strategies=strategies)
+                            timings=timings, seed=seed, strategies=strategies, perceptibility=percept)
     if out_dir is not None:
         result.write(out_dir)
     return result

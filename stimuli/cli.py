@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import Any
 
 import click
 
@@ -86,6 +87,61 @@ def check(out_dir: Path, mark: bool) -> None:
     click.echo(f"{out_dir}: {len(report.clip_problems)} clip problems, "
                f"{len(report.failed_pairs)} of {n} pairs failed", err=True)
     sys.exit(1)
+
+
+PAIR_TABLE_COLUMNS = ("pair_id", "base", "kind", "dimension", "direction", "magnitude",
+                      "check_passed", "changed_fraction", "image_diff", "wrist_speed_diff",
+                      "hand_size_change", "perceptible")
+"""`gesturelab stimuli pairs`: one row per pair, for relating recognition to perceptibility
+(`gesturelab analyze EXPORT --pairs PAIRS.csv`)."""
+
+
+def pair_rows(manifest: dict[str, Any]) -> list[dict[str, Any]]:
+    """The manifest's pairs as flat rows (PAIR_TABLE_COLUMNS); figures empty where not measured."""
+    rows = []
+    for p in manifest["pairs"]:
+        q = p.get("perceptibility") or {}
+        check = p.get("check") or {}
+        rows.append({"pair_id": p["id"], "base": p.get("base", ""), "kind": p.get("kind", ""),
+                     "dimension": p.get("dimension") or "", "direction": p.get("direction"),
+                     "magnitude": p.get("magnitude"), "check_passed": check.get("passed"),
+                     "changed_fraction": q.get("changed_fraction"), "image_diff": q.get("image_diff"),
+                     "wrist_speed_diff": q.get("wrist_speed_diff"),
+                     "hand_size_change": q.get("hand_size_change"), "perceptible": q.get("passed")})
+    return rows
+
+
+@stimuli.command("pairs")
+@click.argument("out_dir", type=click.Path(file_okay=False, path_type=Path))
+@click.option("-o", "--out", "dest", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Write the table here (default: standard output).")
+@click.option("--json", "as_json", is_flag=True, help="JSON instead of CSV.")
+def pairs(out_dir: Path, dest: Path | None, as_json: bool) -> None:
+    """The pairs of a stimulus set with their check result and perceptibility figures."""
+    import csv
+    import io
+    import json
+
+    from .manifest import ManifestError, read_manifest
+
+    try:
+        rows = pair_rows(read_manifest(out_dir))
+    except (ManifestError, ValueError, OSError, KeyError) as e:
+        click.echo(f"error: {e}", err=True)
+        sys.exit(2)
+    if as_json:
+        text = json.dumps(rows, indent=1)
+    else:
+        buf = io.StringIO()
+        w = csv.DictWriter(buf, fieldnames=PAIR_TABLE_COLUMNS, lineterminator="\n")
+        w.writeheader()
+        w.writerows({k: ("" if v is None else v) for k, v in r.items()} for r in rows)
+        text = buf.getvalue()
+    if dest is None:
+        click.echo(text, nl=False)
+    else:
+        dest.write_text(text, encoding="utf-8")
+        click.echo(f"{len(rows)} pairs -> {dest}")
 
 
 @stimuli.command("preview")

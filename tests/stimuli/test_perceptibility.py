@@ -73,6 +73,20 @@ def test_the_build_records_figures_and_names_pairs_under_threshold(tiny_design: 
     barely = [w for w in report.warnings if "barely perceptible" in w]
     assert sorted(w.split(":")[0].removeprefix("pair ") for w in barely) == sorted(spc)
     assert report.passed  # a warning, not a failed set
+    # the pairs table for the analysis (`gesturelab analyze EXPORT --pairs PAIRS.csv`)
+    from click.testing import CliRunner
+
+    from stimuli.cli import PAIR_TABLE_COLUMNS, stimuli
+
+    r = CliRunner().invoke(stimuli, ["pairs", str(tmp_path / "out"), "-o", str(tmp_path / "pairs.csv")])
+    assert r.exit_code == 0, r.output
+    import pandas as pd
+
+    table = pd.read_csv(tmp_path / "pairs.csv")
+    assert tuple(table.columns) == PAIR_TABLE_COLUMNS and len(table) == len(m["pairs"])
+    row = table.set_index("pair_id").loc[spc[0]]
+    assert row["changed_fraction"] == pytest.approx(measured[spc[0]]["changed_fraction"])
+    assert not row["perceptible"]
 
 
 def test_measuring_can_be_switched_off_and_thresholds_are_checked(tiny_design: Path,
