@@ -47,3 +47,10 @@ def n_options(n_dimensions: int = len(DIMENSIONS), no_difference: bool = True) -
     """Answer options of a dimension-choice trial: a "more" and a "less" per dimension, plus
     "no difference" where the study offers it (13 for the paper's six dimensions)."""
     return 2 * n_dimensions + (1 if no_difference else 0)
+
+PARADIGMS: tuple[str, ...] = ("dimension_choice", "intent_ranking", "pairwise_preference", "rating")
+"""The study paradigms a block can run (issue 11). dimension_choice: the paper's study 1, two clips,
+which dimension changed and how; intent_ranking: the paper's study 2, K clips ranked (or the best
+picked) by how well they fit a label; pairwise_preference: two conditions side by side, which is
+better (2AFC or a 5-level scale, as in GENEA); rating: N conditions each rated on a slider or a
+Likert scale (HEMVIP/MUSHRA). docs/analysis.md gives each one's tidy table."""
