@@ -144,6 +144,7 @@ def simulate_rating(
     participant_sd: float = 5.0,
     item_sd: float = 5.0,
     noise_sd: float = 10.0,
+    reference_sd: float = 3.0,
     scale: str = "slider100",
     careless_fraction: float = 0.0,
     seed: int = 0,
@@ -152,11 +153,12 @@ def simulate_rating(
 
     Score = ``means[condition] + participant offset + base offset + noise`` clipped to 0..100, and on
     a ``likertK`` scale mapped linearly to 1..K and rounded. The ``reference`` and ``anchor``
-    conditions (if in ``means``) are flagged hidden reference and anchor. A careless participant
+    conditions (if in ``means``) are flagged hidden reference and anchor; an attentive participant
+    recognises the reference, so its score is ``means[reference]`` plus noise of sd ``reference_sd`` only. A careless participant
     (``careless_fraction`` of them, the first ones) rates uniformly at random: the MUSHRA screening
     should flag them.
     """
-    means = dict(means or {"natural": 92.0, "A": 65.0, "B": 55.0, "C": 50.0, "anchor": 15.0})
+    means = dict(means or {"natural": 100.0, "A": 65.0, "B": 55.0, "C": 50.0, "anchor": 15.0})
     conds = list(means)
     rng = np.random.default_rng(seed)
     k = int(scale[6:]) if scale.startswith("likert") else None
@@ -172,6 +174,8 @@ def simulate_rating(
             for pos, c in enumerate(shown):
                 if p < n_careless:
                     s = rng.uniform(0, 100)
+                elif c == reference:
+                    s = float(np.clip(means[c] + rng.normal(0, reference_sd), 0, 100))
                 else:
                     s = float(np.clip(means[c] + u + base_off[base] + rng.normal(0, noise_sd), 0, 100))
                 value: float | int = round(s, 1) if k is None else int(np.rint(1 + s / 100 * (k - 1)))
