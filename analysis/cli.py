@@ -1,7 +1,8 @@
 """`gesturelab analyze`: the report from an export, and `gesturelab analyze power` for planning.
 
 The group falls back to its ``run`` subcommand when the first argument is not a subcommand name,
-so ``gesturelab analyze responses.csv -o OUT`` and ``gesturelab analyze power ...`` both work.
+so ``gesturelab analyze responses.csv -o OUT`` and ``gesturelab analyze power ...`` both work;
+``analyze ranking|preference|rating TABLE`` analyse the other paradigms' tidy tables (docs/analysis.md).
 A database URL (anything containing ``://``) is handed to ``url_loader``, which the composition
 layer provides (analysis never imports the study app).
 """
@@ -55,7 +56,8 @@ def build_analyze_command(url_loader: Callable[[str], pd.DataFrame] | None = Non
     @click.group(name="analyze", cls=DefaultGroup, invoke_without_command=False,
                  context_settings={"ignore_unknown_options": True, "help_option_names": ["-h", "--help"]})
     def analyze_group() -> None:
-        """Recognition rates, statistics and a report: `analyze SOURCE -o OUT`, or `analyze power`."""
+        """Recognition rates, statistics and a report: `analyze SOURCE -o OUT`, `analyze power`, or one
+        of the other paradigms' tables: `analyze ranking|preference|rating TABLE [-o OUT] [--json]`."""
 
     @analyze_group.command(name="run", context_settings={"help_option_names": ["-h", "--help"]})
     @click.argument("source")
@@ -170,4 +172,70 @@ def build_analyze_command(url_loader: Callable[[str], pd.DataFrame] | None = Non
             click.echo(shown.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
             click.echo("n_* = participants needed (- = more than --max-participants or not computed)")
 
+    for name in ("ranking", "preference", "rating"):
+        analyze_group.add_command(_paradigm_command(name), name)
     return analyze_group
+
+
+_PARADIGM_HELP = {
+    "ranking": "intent_ranking table: label's preset first vs chance, mean ranks, Friedman, Plackett-Luce worths.",
+    "preference": "pairwise_preference table: wins/ties/losses, sign tests with Holm, matrix, Bradley-Terry.",
+    "rating": "rating table: per-condition mean/median, Wilcoxon with Holm, Krippendorff's alpha, MUSHRA screening.",
+}
+
+
+def _paradigm_command(name: str) -> click.Command:
+    """`analyze ranking|preference|rating TABLE [-o OUT] [--json]`: one paradigm's tidy table."""
+
+    @click.command(name=name, help=_PARADIGM_HELP[name] + " Prints the summary (or JSON with --json); "
+                   "-o OUT also writes summary.txt, one CSV per table and results.json.",
+                   context_settings={"help_option_names": ["-h", "--help"]})
+    @click.argument("table", type=click.Path(path_type=Path))
+    @click.option("-o", "--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
+                  help="Folder for summary.txt, the tables as CSV and results.json (created).")
+    @click.option("--json", "as_json", is_flag=True, help="Print JSON (settings, notes, tables) instead of text.")
+    @click.option("--bootstrap", default=1000, show_default=True, type=click.IntRange(min=0),
+                  help="Participant bootstrap rounds (0 = no intervals).")
+    @click.option("--seed", default=0, show_default=True, type=int, help="Bootstrap seed.")
+    @click.option("--level", default=0.95, show_default=True,
+                  type=click.FloatRange(0, 1, min_open=True, max_open=True), help="Interval level.")
+    @click.option("--ties", type=click.Choice(["half", "drop"]), default="half", show_default=True,
+                  help="preference: no-preference answers as half a win each in Bradley-Terry, or dropped.")
+    @click.option("--question", default=None, help="preference: the question to analyse when the table has several.")
+    @click.option("--unit", type=click.Choice(["participant", "trial"]), default="participant", show_default=True,
+                  help="rating: the paired scores of the Wilcoxon tests.")
+    @click.option("--exclude-flagged", is_flag=True,
+                  help="rating: leave out participants the MUSHRA post-screening flags.")
+    def command(table: Path, out_dir: Path | None, as_json: bool, bootstrap: int, seed: int, level: float,
+                ties: str, question: str | None, unit: str, exclude_flagged: bool) -> None:
+        from .load import ResponseDataError
+        from .paradigm_stats import ParadigmAnalysisError, WritableResult
+
+        if not table.is_file():
+            raise click.ClickException(f"{table}: no such file")
+        result: WritableResult
+        try:
+            if name == "ranking":
+                from .ranking import analyze_ranking
+
+                result = analyze_ranking(table, bootstrap=bootstrap, seed=seed, level=level)
+            elif name == "preference":
+                from .preference import analyze_preference
+
+                result = analyze_preference(table, ties="drop" if ties == "drop" else "half", question=question,
+                                            bootstrap=bootstrap, seed=seed, level=level)
+            else:
+                from .rating import analyze_rating
+
+                result = analyze_rating(table, unit="trial" if unit == "trial" else "participant",
+                                        bootstrap=bootstrap, seed=seed, level=level, exclude_flagged=exclude_flagged)
+        except (ResponseDataError, ParadigmAnalysisError) as exc:
+            raise click.ClickException(str(exc)) from None
+        if out_dir is not None:
+            try:
+                result.write(out_dir)
+            except OSError as exc:
+                raise click.ClickException(f"cannot write to {out_dir}: {exc}") from None
+        click.echo(json.dumps(result.to_json(), indent=2) if as_json else result.summary())
+
+    return command

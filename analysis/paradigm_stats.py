@@ -8,7 +8,10 @@ participants keeps that dependence in the intervals.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import json
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -19,7 +22,7 @@ from scipy.stats import binomtest
 from .recognition import holm
 
 __all__ = ["ParadigmAnalysisError", "holm", "exact_above_chance", "bootstrap_weights", "weighted_group_means",
-           "weighted_group_medians", "percentile_interval", "strongly_connected", "format_table"]
+           "weighted_group_medians", "percentile_interval", "strongly_connected", "format_table", "p_format", "WritableResult"]
 
 
 class ParadigmAnalysisError(ValueError):
@@ -130,3 +133,34 @@ def p_format(p: float) -> str:
     if not np.isfinite(p):
         return "-"
     return "<0.001" if p < 0.001 else f"{p:.3f}"
+
+
+class WritableResult:
+    """Writing and JSON for the paradigm results (dataclasses with ``tables()``, ``settings``, ``notes``)."""
+
+    settings: Mapping[str, Any]
+    notes: tuple[str, ...]
+
+    def tables(self) -> dict[str, pd.DataFrame]:  # pragma: no cover - every result defines it
+        raise NotImplementedError
+
+    def summary(self) -> str:  # pragma: no cover - every result defines it
+        raise NotImplementedError
+
+    def to_json(self) -> dict[str, Any]:
+        """Settings, notes and every table as a list of records (NaN as null)."""
+        return {"settings": dict(self.settings), "notes": list(self.notes),
+                "tables": {name: json.loads(t.to_json(orient="records")) for name, t in self.tables().items()}}
+
+    def write(self, folder: str | Path) -> list[Path]:
+        """``summary.txt``, one CSV per table and ``results.json`` into ``folder`` (created)."""
+        out = Path(folder)
+        out.mkdir(parents=True, exist_ok=True)
+        paths = [out / "summary.txt"]
+        paths[0].write_text(self.summary() + "\n", encoding="utf-8")
+        for name, t in self.tables().items():
+            paths.append(out / f"{name}.csv")
+            t.to_csv(paths[-1], index=False)
+        paths.append(out / "results.json")
+        paths[-1].write_text(json.dumps(self.to_json(), indent=2) + "\n", encoding="utf-8")
+        return paths

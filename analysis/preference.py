@@ -33,6 +33,7 @@ from scipy.stats import binomtest
 from .paradigm_load import load_preference
 from .paradigm_stats import (
     ParadigmAnalysisError,
+    WritableResult,
     bootstrap_weights,
     format_table,
     holm,
@@ -47,7 +48,7 @@ is the logistic of d ln(10) / 400."""
 
 
 @dataclass(frozen=True)
-class PreferenceResult:
+class PreferenceResult(WritableResult):
     """The pairwise_preference analysis: tables as DataFrames, ``summary()`` as text, ``tables()`` to write."""
 
     pairs: pd.DataFrame

@@ -35,6 +35,7 @@ from statsmodels.stats.proportion import proportion_confint
 from .paradigm_load import GENERIC_CONDITION, ROLES, TRIAL_KEY, load_ranking
 from .paradigm_stats import (
     ParadigmAnalysisError,
+    WritableResult,
     bootstrap_weights,
     exact_above_chance,
     format_table,
@@ -44,11 +45,11 @@ from .paradigm_stats import (
     weighted_group_means,
 )
 
-Top1 = tuple[int, list[int]]
+Top1 = tuple[int, tuple[int, ...]]
 
 
 @dataclass(frozen=True)
-class RankingResult:
+class RankingResult(WritableResult):
     """The intent_ranking analysis: tables as DataFrames, ``summary()`` as text, ``tables()`` to write."""
 
     first: pd.DataFrame
@@ -203,10 +204,10 @@ def top1_choices(trial_rows: pd.DataFrame, index: Mapping[str, int]) -> list[Top
     items = [index[c] for c in trial_rows["condition"]]
     if trial_rows["response"].iloc[0] == "rank":
         order = [items[i] for i in np.argsort(trial_rows["rank"].astype(int).to_numpy(), kind="stable")]
-        return [(order[i], order[i + 1:]) for i in range(len(order) - 1)]
+        return [(order[i], tuple(order[i + 1:])) for i in range(len(order) - 1)]
     best = trial_rows["best"].to_numpy()
     winner = items[int(np.flatnonzero(best)[0])]
-    return [(winner, [it for it, b in zip(items, best, strict=True) if not b])]
+    return [(winner, tuple(it for it, b in zip(items, best, strict=True) if not b))]
 
 
 def fit_plackett_luce(n_items: int, choices: list[Top1], regularization: float) -> tuple[np.ndarray, bool]:

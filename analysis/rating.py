@@ -33,6 +33,7 @@ from scipy.stats import wilcoxon
 from .paradigm_load import TRIAL_KEY, load_rating
 from .paradigm_stats import (
     ParadigmAnalysisError,
+    WritableResult,
     bootstrap_weights,
     format_table,
     holm,
@@ -49,7 +50,7 @@ SCREEN_FRACTION = 0.15
 
 
 @dataclass(frozen=True)
-class RatingResult:
+class RatingResult(WritableResult):
     """The rating analysis: tables as DataFrames, ``summary()`` as text, ``tables()`` to write."""
 
     conditions: pd.DataFrame
