@@ -2,7 +2,9 @@
 
 Pure statistics on the responses export's tidy table; imports none of the other gesturelab
 packages. The light modules (``load``, ``exclude``, ``recognition``) are what the study app's
-dashboard calls; :func:`analyze` and the heavier pieces are imported on first use.
+dashboard calls; :func:`analyze` and the heavier pieces are imported on first use. The other
+paradigms (intent_ranking, pairwise_preference, rating) have ``analyze_ranking``, ``analyze_preference``
+and ``analyze_rating`` on their own tidy tables (docs/analysis.md).
 """
 
 from __future__ import annotations
@@ -10,12 +12,15 @@ from __future__ import annotations
 from typing import Any
 
 __all__ = ["analyze", "AnalysisResult", "load_responses", "ResponseDataError", "ExclusionRules",
-           "apply_exclusions", "recognition_table", "simulate_responses"]
+           "apply_exclusions", "recognition_table", "simulate_responses", "analyze_ranking", "analyze_preference",
+           "analyze_rating", "load_ranking", "load_preference", "load_rating"]
 
 _LAZY = {
     "analyze": "report", "AnalysisResult": "report", "load_responses": "load", "ResponseDataError": "load",
     "ExclusionRules": "exclude", "apply_exclusions": "exclude", "recognition_table": "recognition",
-    "simulate_responses": "simulate",
+    "simulate_responses": "simulate", "analyze_ranking": "ranking", "analyze_preference": "preference",
+    "analyze_rating": "rating", "load_ranking": "paradigm_load", "load_preference": "paradigm_load",
+    "load_rating": "paradigm_load",
 }
 
 
