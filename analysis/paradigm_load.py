@@ -170,19 +170,21 @@ def load_ranking(source: str | Path | pd.DataFrame) -> pd.DataFrame:
     _duplicates(ck, out, (*TRIAL_KEY, "condition"), "condition", "the same condition twice in one trial")
     _duplicates(ck, out, (*TRIAL_KEY, "position"), "position", "two clips at the same position in one trial")
     _constant_within_trial(ck, out, ("label", "response", "base", "kind", "trial_set_id"))
-    g = out.groupby(list(TRIAL_KEY), sort=False)
-    n = g["clip_id"].transform("size")
+    keys = [out[k] for k in TRIAL_KEY]
+    n = out.groupby(keys, sort=False)["clip_id"].transform("size")
     ck.fail("clip_id", (n < 2).to_numpy(), "a ranking trial shows at least two clips")
-    n_label = g["role"].transform(lambda s: int((s == "label").sum()))
+    n_label = (out["role"] == "label").groupby(keys, sort=False).transform("sum")
     ck.fail("role", (n_label != 1).to_numpy(), "a trial has exactly one clip of role 'label'")
-    n_generic = g["role"].transform(lambda s: int((s == "generic").sum()))
+    n_generic = (out["role"] == "generic").groupby(keys, sort=False).transform("sum")
     ck.fail("role", (n_generic > 1).to_numpy(), "a trial has at most one clip of role 'generic'")
-    n_best = g["best"].transform("sum")
+    n_best = out["best"].astype(int).groupby(keys, sort=False).transform("sum")
     ck.fail("best", (n_best != 1).to_numpy(), "exactly one clip of a trial is best")
     ranks = out["rank"].astype("Float64").fillna(0).to_numpy(dtype=float)
-    perm = out.assign(_r=ranks).groupby(list(TRIAL_KEY), sort=False)["_r"].transform(
-        lambda s: sorted(s.tolist()) == list(range(1, len(s) + 1)))
-    ck.fail("rank", is_rank & ~perm.to_numpy(dtype=bool), "the ranks of a trial must be 1..K, each once")
+    # ranks in 1..K and no rank twice in a trial: a permutation of 1..K
+    repeated = out.assign(_r=ranks).duplicated([*TRIAL_KEY, "_r"], keep=False).to_numpy()
+    perm = (ranks >= 1) & (ranks <= n.to_numpy()) & ~repeated
+    perm_trial = pd.Series(perm).groupby(keys, sort=False).transform("all").to_numpy(dtype=bool)
+    ck.fail("rank", is_rank & ~perm_trial, "the ranks of a trial must be 1..K, each once")
     ck.fail("best", is_rank & (out["best"].to_numpy() != (ranks == 1)), "must be true for rank 1 and only for it")
     roles = out.groupby(["label", "condition"])["role"].transform("nunique").to_numpy() > 1
     ck.fail("role", roles, "a condition has one role per label (its preset is the label's or a mismatch)")

@@ -125,23 +125,27 @@ def krippendorff_alpha_interval(values: np.ndarray) -> float:
 def screen_participants(test: pd.DataFrame, threshold: float = SCREEN_THRESHOLD,
                         fraction: float = SCREEN_FRACTION) -> pd.DataFrame:
     """Per participant the MUSHRA post-screening counts and flags (on the 0..100 ``score``)."""
-    rows = []
-    for pid, g in test.groupby("participant_id", sort=True):
-        ref = g[g["is_reference"]]
-        anc = g[g["is_anchor"]]
-        ref_trials = ref.drop_duplicates(list(TRIAL_KEY))
-        ref_below = int((ref.groupby(list(TRIAL_KEY))["score"].min() < threshold).sum())
-        anc_above = int((anc.groupby(list(TRIAL_KEY))["score"].max() > threshold).sum())
-        n_ref, n_anc = len(ref_trials), int(anc.drop_duplicates(list(TRIAL_KEY)).shape[0])
-        ref_frac = ref_below / n_ref if n_ref else np.nan
-        anc_frac = anc_above / n_anc if n_anc else np.nan
-        fr = bool(n_ref and ref_frac > fraction)
-        fa = bool(n_anc and anc_frac > fraction)
-        rows.append({"participant_id": pid, "reference_trials": n_ref, "reference_below": ref_below,
-                     "reference_fraction": ref_frac, "anchor_trials": n_anc, "anchor_above": anc_above,
-                     "anchor_fraction": anc_frac, "flagged_reference": fr, "flagged_anchor": fa,
-                     "flagged": fr or fa})
-    return pd.DataFrame(rows)
+    people = pd.Index(sorted(test["participant_id"].unique()), name="participant_id")
+
+    def per_trial(flag: str, worst: str) -> tuple[pd.Series, pd.Series]:
+        rows = test[test[flag]]
+        score = rows.groupby(list(TRIAL_KEY))["score"].agg(worst).reset_index()
+        bad = score["score"] < threshold if worst == "min" else score["score"] > threshold
+        g = bad.groupby(score["participant_id"])
+        return g.size().reindex(people, fill_value=0), g.sum().reindex(people, fill_value=0)
+
+    n_ref, ref_below = per_trial("is_reference", "min")
+    n_anc, anc_above = per_trial("is_anchor", "max")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ref_frac = ref_below / n_ref.where(n_ref > 0)
+        anc_frac = anc_above / n_anc.where(n_anc > 0)
+    fr = (ref_frac > fraction).fillna(False).astype(bool)
+    fa = (anc_frac > fraction).fillna(False).astype(bool)
+    out = pd.DataFrame({"reference_trials": n_ref.astype(int), "reference_below": ref_below.astype(int),
+                        "reference_fraction": ref_frac.astype(float), "anchor_trials": n_anc.astype(int),
+                        "anchor_above": anc_above.astype(int), "anchor_fraction": anc_frac.astype(float),
+                        "flagged_reference": fr, "flagged_anchor": fa, "flagged": fr | fa}, index=people)
+    return out.reset_index()
 
 
 def analyze_rating(
