@@ -58,13 +58,15 @@ class RankingResult(WritableResult):
     friedman: pd.DataFrame
     worths: pd.DataFrame
     believability: pd.DataFrame
+    believability_model: pd.DataFrame
     settings: Mapping[str, Any] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
 
     def tables(self) -> dict[str, pd.DataFrame]:
         """The tables by file stem (``first`` -> first.csv ...)."""
         return {"first": self.first, "versus": self.versus, "mean_rank": self.mean_rank,
-                "friedman": self.friedman, "worths": self.worths, "believability": self.believability}
+                "friedman": self.friedman, "worths": self.worths, "believability": self.believability,
+                "believability_model": self.believability_model}
 
     def summary(self) -> str:
         s = self.settings
@@ -90,6 +92,10 @@ class RankingResult(WritableResult):
         if not self.believability.empty:
             lines += ["", "Believability (1-7) per role:",
                       format_table(self.believability[self.believability["label"] == "all"])]
+        if not self.believability_model.empty:
+            lines += ["", "Ordinal (proportional-odds logit) model of believability by role, participant-clustered SEs:",
+                      format_table(self.believability_model[["term", "log_odds", "se", "ci_low", "ci_high",
+                                                             "odds_ratio", "p_value"]])]
         lines += [f"note: {n}" for n in self.notes]
         return "\n".join(lines)
 
@@ -120,13 +126,15 @@ def analyze_ranking(
     friedman = _friedman_table(test, notes)
     worths = _worths_table(test, bootstrap, seed, level, regularization, notes)
     believability = _believability_table(test, bootstrap, seed, level)
+    believability_model = _believability_model(test, level, notes)
     settings = {
         "paradigm": "intent_ranking", "participants": int(test["participant_id"].nunique()),
         "trials": len(trials), "ranked_trials": int((trials["response"] == "rank").sum()),
         "best_trials": int((trials["response"] == "best").sum()), "bootstrap": bootstrap, "seed": seed,
         "level": level, "regularization": regularization, "labels": sorted(test["label"].unique().tolist()),
     }
-    return RankingResult(first, versus, mean_rank, friedman, worths, believability, settings, tuple(notes))
+    return RankingResult(first, versus, mean_rank, friedman, worths, believability, believability_model, settings,
+                         tuple(notes))
 
 
 def _first_table(test: pd.DataFrame, alpha: float) -> pd.DataFrame:
@@ -295,6 +303,42 @@ def _believability_table(test: pd.DataFrame, rounds: int, seed: int, level: floa
     out = pd.DataFrame(rows, columns=cols)
     out["role"] = pd.Categorical(out["role"], categories=list(ROLES), ordered=True)
     return out.sort_values(["label", "role"]).reset_index(drop=True).astype({"role": str})
+
+
+def _believability_model(test: pd.DataFrame, level: float, notes: list[str]) -> pd.DataFrame:
+    """Proportional-odds logit of the 1-7 rating on role (reference: generic), SEs clustered by participant.
+
+    The ordinal model respects that a Likert answer is ordered but not interval-scaled; clustering
+    allows for each participant's own use of the scale (a participant random effect would be better,
+    statsmodels has none for ordinal models).
+    """
+    from scipy.stats import norm
+    from statsmodels.miscmodels.ordinal_model import OrderedModel
+
+    cols = ["term", "n", "log_odds", "se", "ci_low", "ci_high", "odds_ratio", "p_value", "cov_type"]
+    rated = test[test["believability"].notna()]
+    roles = [r for r in ROLES if (rated["role"] == r).any()]
+    levels = sorted(rated["believability"].astype(int).unique())
+    if len(roles) < 2 or len(levels) < 2:
+        return pd.DataFrame(columns=cols)
+    reference = "generic" if "generic" in roles else roles[0]
+    terms = [r for r in roles if r != reference]
+    X = np.column_stack([(rated["role"] == r).to_numpy(dtype=float) for r in terms])
+    y = pd.Categorical(rated["believability"].astype(int), categories=levels, ordered=True)
+    groups = pd.factorize(rated["participant_id"])[0]
+    try:
+        fit = OrderedModel(np.asarray(y.codes), X, distr="logit").fit(
+            method="bfgs", disp=False, cov_type="cluster", cov_kwds={"groups": groups})
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        notes.append(f"believability ordinal model not fitted: {exc}")
+        return pd.DataFrame(columns=cols)
+    z = norm.ppf(1 - (1 - level) / 2)
+    params, se, p = (np.asarray(a, dtype=float)[:len(terms)] for a in (fit.params, fit.bse, fit.pvalues))
+    return pd.DataFrame({
+        "term": [f"{t} vs {reference}" for t in terms], "n": len(rated), "log_odds": params, "se": se,
+        "ci_low": params - z * se, "ci_high": params + z * se, "odds_ratio": np.exp(params), "p_value": p,
+        "cov_type": "cluster (participant)",
+    }, columns=cols)
 
 
 __all__ = ["RankingResult", "analyze_ranking", "fit_plackett_luce", "top1_choices"]

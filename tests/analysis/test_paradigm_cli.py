@@ -13,7 +13,8 @@ from analysis.simulate_paradigms import simulate_preference, simulate_ranking, s
 
 CASES = {
     "ranking": (lambda: simulate_ranking(n_participants=8, trials_per_label=1), {"first", "versus", "mean_rank",
-                                                                                 "friedman", "worths", "believability"}),
+                                                                                 "friedman", "worths", "believability",
+                                                                                 "believability_model"}),
     "preference": (lambda: simulate_preference(n_participants=8, scale="5level"), {"pairs", "matrix", "strengths"}),
     "rating": (lambda: simulate_rating(n_participants=8, n_pages=2), {"conditions", "pairwise", "agreement",
                                                                      "screening"}),

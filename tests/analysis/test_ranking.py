@@ -52,6 +52,9 @@ def test_label_first_rates_and_roles(big):
     bel = res.believability[res.believability["label"] == "all"].set_index("role")
     assert bel.loc["label", "mean"] > bel.loc["generic", "mean"] > bel.loc["mismatch", "mean"]
     assert (bel["boot_low"] < bel["mean"]).all() and (bel["mean"] < bel["boot_high"]).all()
+    model = res.believability_model.set_index("term")
+    assert model.loc["label vs generic", "log_odds"] > 0 > model.loc["mismatch vs generic", "log_odds"]
+    assert (model["p_value"] < 0.001).all() and (model["ci_low"] < model["log_odds"]).all()
     vs = res.versus
     assert set(vs["opponent_role"]) == {"generic", "mismatch"} and (vs["rate"] > 0.5).all()
     text = res.summary()
