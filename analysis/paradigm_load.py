@@ -140,7 +140,7 @@ def load_ranking(source: str | Path | pd.DataFrame) -> pd.DataFrame:
     """Read and validate an intent_ranking table: one row per clip shown in a trial.
 
     Checks beyond the values: per trial one label, one response mode and one base; exactly one clip of
-    role ``label`` and at most one ``generic`` (whose condition is ``generic``); distinct clips,
+    role ``label`` (at most one in attention and catch trials) and at most one ``generic`` (whose condition is ``generic``); distinct clips,
     conditions and positions; with ``response = rank`` the ranks are 1..K and ``best`` marks rank 1;
     with ``response = best`` no ranks and exactly one best. A condition keeps one role per label.
     Adds ``n_clips`` (K) and ``chance`` (1/K).
@@ -174,7 +174,9 @@ def load_ranking(source: str | Path | pd.DataFrame) -> pd.DataFrame:
     n = out.groupby(keys, sort=False)["clip_id"].transform("size")
     ck.fail("clip_id", (n < 2).to_numpy(), "a ranking trial shows at least two clips")
     n_label = (out["role"] == "label").groupby(keys, sort=False).transform("sum")
-    ck.fail("role", (n_label != 1).to_numpy(), "a trial has exactly one clip of role 'label'")
+    measured = out["kind"].isin(["test", "practice"]).to_numpy()
+    ck.fail("role", measured & (n_label != 1).to_numpy(), "a test or practice trial has exactly one clip of role 'label'")
+    ck.fail("role", (n_label > 1).to_numpy(), "a trial has at most one clip of role 'label'")
     n_generic = (out["role"] == "generic").groupby(keys, sort=False).transform("sum")
     ck.fail("role", (n_generic > 1).to_numpy(), "a trial has at most one clip of role 'generic'")
     n_best = out["best"].astype(int).groupby(keys, sort=False).transform("sum")

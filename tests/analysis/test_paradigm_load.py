@@ -102,6 +102,16 @@ def test_ranking_trial_rules(ranking):
     bad.loc[other, "role"] = "label"
     with pytest.raises(ResponseDataError, match="column 'role'.*exactly one clip of role 'label'"):
         load_ranking(bad)
+    # a best-only trial without the label's clip: refused as a test trial, accepted as an attention trial
+    best = df[df["response"] == "best"].iloc[0]
+    trial = df.index[(df["participant_id"] == best["participant_id"]) & (df["trial_index"] == best["trial_index"])]
+    keep = [r for r in trial if df.loc[r, "role"] != "label"]
+    no_label = df.drop(index=[r for r in trial if r not in keep])
+    no_label.loc[keep, "best"] = [1] + [0] * (len(keep) - 1)
+    with pytest.raises(ResponseDataError, match="column 'role'.*a test or practice trial has exactly one clip"):
+        load_ranking(no_label)
+    no_label.loc[keep, "kind"] = "attention"
+    assert (load_ranking(no_label)["kind"] == "attention").sum() == len(keep)
     bad = df.copy()
     bad.loc[lab, "condition"] = "generic"
     with pytest.raises(ResponseDataError, match="column 'condition'.*role 'generic' and condition 'generic'"):

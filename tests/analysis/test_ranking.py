@@ -113,3 +113,46 @@ def test_null_rankings_reject_at_about_the_nominal_rate():
     rejected = np.mean(np.asarray(p) < 0.05)
     assert rejected <= 0.1125, rejected  # 9 of 80; the expected count is at most 4
     assert np.mean(p) > 0.4
+
+
+def _hand_table() -> pd.DataFrame:
+    # (participant, trial, response, kind, {condition: rank or best flag})
+    trials = [
+        ("p1", 0, "rank", "test", {"abrupt": 1, "generic": 2, "calm": 3}),
+        ("p1", 1, "rank", "test", {"generic": 1, "abrupt": 2, "calm": 3}),
+        ("p2", 0, "rank", "test", {"abrupt": 1, "calm": 2, "generic": 3}),
+        ("p2", 1, "rank", "test", {"calm": 1, "abrupt": 2, "generic": 3}),
+        ("p2", 2, "best", "test", {"calm": 1, "abrupt": 0, "generic": 0}),
+        ("p2", 3, "rank", "practice", {"abrupt": 3, "calm": 2, "generic": 1}),  # not analysed
+    ]
+    rows = []
+    for pid, t, response, kind, answer in trials:
+        for pos, (cond, value) in enumerate(answer.items()):
+            role = "label" if cond == "abrupt" else "generic" if cond == "generic" else "mismatch"
+            rows.append({"participant_id": pid, "block": "s2", "paradigm": "intent_ranking", "trial_index": t,
+                         "trial_set_id": f"t{t}", "base": "beat_a", "kind": kind, "rt_ms": 5000, "label": "abrupt",
+                         "clip_id": f"{cond}-beat_a", "role": role, "condition": cond, "position": pos,
+                         "rank": value if response == "rank" else "", "best": int(value == 1),
+                         "believability": "", "response": response})
+    return pd.DataFrame(rows)
+
+
+def test_hand_computed_ranking_figures():
+    from scipy.stats import friedmanchisquare
+
+    res = analyze_ranking(_hand_table(), bootstrap=0)
+    first = res.first.set_index("label").loc["abrupt"]
+    assert (first["n_trials"], first["label_first"]) == (5, 2) and first["chance"] == pytest.approx(1 / 3)
+    assert first["p_value"] == pytest.approx(binomtest(2, 5, 1 / 3, alternative="greater").pvalue)
+    vs = res.versus.set_index("opponent")
+    assert (vs.loc["generic", "n"], vs.loc["generic", "label_above"]) == (4, 3)  # ranked trials only
+    assert (vs.loc["calm", "n"], vs.loc["calm", "label_above"]) == (4, 3)
+    mr = res.mean_rank[res.mean_rank["label"] == "abrupt"].set_index("role")
+    assert mr.loc["label", "mean_rank"] == 1.5 and mr.loc["generic", "mean_rank"] == 2.25
+    assert mr.loc["label", "mean_normalised_rank"] == pytest.approx(0.25)
+    fr = res.friedman.set_index("label").loc["all"]
+    # participants' mean ranks (label, generic, mismatch): p1 (1.5, 1.5, 3), p2 (1.5, 3, 1.5)
+    expected = friedmanchisquare([1.5, 1.5], [1.5, 3.0], [3.0, 1.5])
+    assert fr["statistic"] == pytest.approx(expected.statistic) and fr["n_participants"] == 2
+    w = res.worths.set_index("condition")
+    assert (w.loc["calm", "n_first"], w.loc["abrupt", "n_first"], w.loc["generic", "n_first"]) == (2, 2, 1)
