@@ -150,6 +150,9 @@ def analyze_preference(
     if test.empty:
         raise ParadigmAnalysisError("the pairwise_preference table has no test trial")
     notes: list[str] = []
+    if test["scale"].nunique() > 1:
+        notes.append("the trials mix the 2afc and 5level scales: wins, ties and strengths pool them, "
+                     "mean_score averages -1/+1 answers with -2..+2 ones")
     conds = sorted(set(test["left_condition"]) | set(test["right_condition"]))
     C = win_matrix(test, conds, ties)
     theta, reg = fit_bradley_terry(C.sum(0), regularization)
