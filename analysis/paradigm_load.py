@@ -52,6 +52,8 @@ PREFERENCE_SCALES: dict[str, tuple[int, ...]] = {"2afc": (-1, 1), "5level": (-2,
 GENERIC_CONDITION = "generic"
 """The condition name of the generic agent (role generic) in intent_ranking."""
 BELIEVABILITY_RANGE = (1, 7)
+REFERENCE_SUFFIX = " (hidden reference)"
+"""Appended to the copied condition's name to name the hidden reference in the rating statistics."""
 
 _BOOLS = {"0": False, "1": True, "false": False, "true": True, "0.0": False, "1.0": True}
 _LIKERT = re.compile(r"likert(\d+)")
@@ -235,9 +237,14 @@ def scale_range(scale: str) -> tuple[float, float]:
 def load_rating(source: str | Path | pd.DataFrame) -> pd.DataFrame:
     """Read and validate a rating table: one row per clip rated on a page (trial).
 
-    Per trial one scale, distinct clips, conditions and positions; a condition is the hidden reference
-    (or an anchor) in every trial or in none, and never both. Adds ``score``, the rating mapped to
-    0..100 (a Likert 1..K linearly), on which the MUSHRA screening threshold is read.
+    The hidden reference is a condition's clip shown a second time (stimuli/paradigms.py): its row
+    has ``is_reference = 1`` and the condition (usually the clip id) it copies. So per trial: one
+    scale, distinct positions, at most one reference row, and each clip and condition at most once
+    among the other rows (and once more as the reference); a condition is an anchor in every trial
+    or in none, and a row is never both reference and anchor. Adds ``score``, the rating mapped to
+    0..100 (a Likert 1..K linearly), on which the MUSHRA screening threshold is read, and
+    ``rated_as``: the condition, or "<condition> (hidden reference)" for the reference row, the
+    groups the statistics compare.
     """
     if isinstance(source, pd.DataFrame) and source.attrs.get(_FLAG) == "rating":
         return source
@@ -262,15 +269,19 @@ def load_rating(source: str | Path | pd.DataFrame) -> pd.DataFrame:
     out["is_reference"] = _boolean(ck, "is_reference")
     out["is_anchor"] = _boolean(ck, "is_anchor")
     ck.fail("is_anchor", (out["is_reference"] & out["is_anchor"]).to_numpy(), "a clip is not both reference and anchor")
-    _duplicates(ck, out, (*TRIAL_KEY, "clip_id"), "clip_id", "the same clip twice in one trial")
-    _duplicates(ck, out, (*TRIAL_KEY, "condition"), "condition", "the same condition twice in one trial")
+    _duplicates(ck, out, (*TRIAL_KEY, "is_reference", "clip_id"), "clip_id",
+                "the same clip twice in one trial (other than once more as the hidden reference)")
+    _duplicates(ck, out, (*TRIAL_KEY, "is_reference", "condition"), "condition",
+                "the same condition twice in one trial (other than once more as the hidden reference)")
     _duplicates(ck, out, (*TRIAL_KEY, "position"), "position", "two clips at the same position in one trial")
+    n_ref = out["is_reference"].astype(int).groupby([out[k] for k in TRIAL_KEY], sort=False).transform("sum")
+    ck.fail("is_reference", (n_ref > 1).to_numpy(), "at most one hidden reference per trial")
     _constant_within_trial(ck, out, ("scale", "kind", "trial_set_id"))
-    for flag in ("is_reference", "is_anchor"):
-        mixed = out.groupby("condition")[flag].transform("nunique").to_numpy() > 1
-        ck.fail(flag, mixed, "a condition is the reference (or an anchor) in every trial or in none")
+    mixed = out.groupby("condition")["is_anchor"].transform("nunique").to_numpy() > 1
+    ck.fail("is_anchor", mixed, "a condition is an anchor in every trial or in none")
     lo, hi = (ranges[:, 0], ranges[:, 1])
     out["score"] = (v - lo) / (hi - lo) * 100.0 if len(v) else v
+    out["rated_as"] = np.where(out["is_reference"], out["condition"] + REFERENCE_SUFFIX, out["condition"])
     return _finish(out, ck, "rating")
 
 

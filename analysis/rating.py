@@ -3,13 +3,14 @@
 From the table of :func:`analysis.paradigm_load.load_rating` (test trials only):
 
 * ``conditions``: per condition mean and median rating with participant-bootstrap percentile
-  intervals (whole participants resampled: their ratings are correlated);
+  intervals (whole participants resampled: their ratings are correlated); the hidden reference, a
+  second copy of a condition's clip, is its own row, "<condition> (hidden reference)";
 * ``pairwise``: per condition pair, the two-sided Wilcoxon signed-rank test (``scipy.stats.wilcoxon``,
   zero differences dropped) on paired scores: by default each participant's mean per condition
   (``unit = "participant"``), or the two clips of one page (``unit = "trial"``); Holm over the pairs;
 * ``agreement``: Krippendorff's alpha, interval metric, participants as coders and clips as units
-  (a participant who rated a clip twice contributes the mean), over all clips and over the clips of
-  the conditions that are neither reference nor anchor (those are easy to agree on and inflate alpha);
+  (a participant who rated a clip twice contributes the mean; the hidden reference copy is a unit of
+  its own), over all clips and without the reference and anchors (easy to agree on, they inflate alpha);
 * ``screening``: MUSHRA post-screening (ITU-R BS.1534-3): a participant who rates the hidden reference
   below 90 (on the 0..100 ``score``) in more than 15 % of the trials showing it is flagged, and so is
   one who rates an anchor above 90 in more than 15 % of them. Flagged participants are only reported
@@ -30,7 +31,7 @@ import numpy as np
 import pandas as pd
 from scipy.stats import wilcoxon
 
-from .paradigm_load import TRIAL_KEY, load_rating
+from .paradigm_load import REFERENCE_SUFFIX, TRIAL_KEY, load_rating
 from .paradigm_stats import (
     ParadigmAnalysisError,
     WritableResult,
@@ -180,8 +181,9 @@ def analyze_rating(
         test = test[~test["participant_id"].isin(flagged)].reset_index(drop=True)
         if test.empty:
             raise ParadigmAnalysisError("the MUSHRA post-screening flagged every participant")
-    role = test.drop_duplicates("condition").set_index("condition")
-    role = role["is_reference"].map({True: "reference"}).fillna(role["is_anchor"].map({True: "anchor"})).fillna("test")
+    first = test.drop_duplicates("rated_as").set_index("rated_as")
+    role = pd.Series(np.where(first["is_reference"], "reference", np.where(first["is_anchor"], "anchor", "condition")),
+                     index=first.index)
     conditions = _conditions_table(test, role, bootstrap, seed, level)
     order = conditions["condition"].tolist()
     pairwise = _pairwise_table(test, order, unit, notes)
@@ -195,7 +197,7 @@ def analyze_rating(
 
 
 def _conditions_table(test: pd.DataFrame, role: pd.Series, rounds: int, seed: int, level: float) -> pd.DataFrame:
-    gcode, conds = pd.factorize(test["condition"], sort=True)
+    gcode, conds = pd.factorize(test["rated_as"], sort=True)
     pid, people = pd.factorize(test["participant_id"])
     values = test["rating"].to_numpy(dtype=float)
     if rounds > 0:
@@ -217,7 +219,7 @@ def _conditions_table(test: pd.DataFrame, role: pd.Series, rounds: int, seed: in
 
 def _pairwise_table(test: pd.DataFrame, order: list[str], unit: str, notes: list[str]) -> pd.DataFrame:
     index = ["participant_id"] if unit == "participant" else list(TRIAL_KEY)
-    wide = test.pivot_table(index=index, columns="condition", values="rating", aggfunc="mean")
+    wide = test.pivot_table(index=index, columns="rated_as", values="rating", aggfunc="mean")
     rows = []
     for i, a in enumerate(order):
         for b in order[i + 1:]:
@@ -243,10 +245,11 @@ def _pairwise_table(test: pd.DataFrame, order: list[str], unit: str, notes: list
 def _agreement_table(test: pd.DataFrame) -> pd.DataFrame:
     rows = []
     plain = test[~test["is_reference"] & ~test["is_anchor"]]
-    for subset, g in (("all clips", test), ("test conditions only", plain)):
+    for subset, g in (("all clips", test), ("without reference and anchors", plain)):
         if g.empty:
             continue
-        wide = g.pivot_table(index="participant_id", columns="clip_id", values="rating", aggfunc="mean")
+        unit = g["clip_id"] + np.where(g["is_reference"], REFERENCE_SUFFIX, "")
+        wide = g.assign(unit=unit).pivot_table(index="participant_id", columns="unit", values="rating", aggfunc="mean")
         arr = wide.to_numpy(dtype=float)
         rows.append({"clips": subset, "alpha": krippendorff_alpha_interval(arr), "n_units": int(arr.shape[1]),
                      "n_coders": int(arr.shape[0]), "n_values": int((~np.isnan(arr)).sum()), "level": "interval"})

@@ -149,17 +149,20 @@ def simulate_rating(
     careless_fraction: float = 0.0,
     seed: int = 0,
 ) -> pd.DataFrame:
-    """A rating table: every page shows every condition of one base, each clip rated once.
+    """A rating table: every page shows every condition of one base, and the hidden reference.
 
     Score = ``means[condition] + participant offset + base offset + noise`` clipped to 0..100, and on
-    a ``likertK`` scale mapped linearly to 1..K and rounded. The ``reference`` and ``anchor``
-    conditions (if in ``means``) are flagged hidden reference and anchor; an attentive participant
-    recognises the reference, so its score is ``means[reference]`` plus noise of sd ``reference_sd`` only. A careless participant
-    (``careless_fraction`` of them, the first ones) rates uniformly at random: the MUSHRA screening
-    should flag them.
+    a ``likertK`` scale mapped linearly to 1..K and rounded. As stimuli/paradigms.py builds a rating
+    set, the ``reference`` condition's clip is shown a second time as the hidden reference
+    (``is_reference = 1``, same condition and clip id); an attentive participant recognises it, so its
+    score is ``means[reference]`` plus noise of sd ``reference_sd`` only. The ``anchor`` condition is
+    flagged as the anchor. A careless participant (``careless_fraction`` of them, the first ones)
+    rates uniformly at random: the MUSHRA screening should flag them.
     """
     means = dict(means or {"natural": 100.0, "A": 65.0, "B": 55.0, "C": 50.0, "anchor": 15.0})
-    conds = list(means)
+    if reference is not None and reference not in means:
+        reference = None
+    shown_clips = [(c, False) for c in means] + ([(reference, True)] if reference is not None else [])
     rng = np.random.default_rng(seed)
     k = int(scale[6:]) if scale.startswith("likert") else None
     n_careless = int(round(careless_fraction * n_participants))
@@ -170,20 +173,21 @@ def simulate_rating(
         u = rng.normal(0, participant_sd)
         for t in range(n_pages):
             base = DEFAULT_BASES[t % len(DEFAULT_BASES)]
-            shown = rng.permutation(conds)
-            for pos, c in enumerate(shown):
+            order = rng.permutation(len(shown_clips))
+            for pos, i in enumerate(order):
+                c, hidden = shown_clips[i]
                 if p < n_careless:
                     s = rng.uniform(0, 100)
-                elif c == reference:
+                elif hidden:
                     s = float(np.clip(means[c] + rng.normal(0, reference_sd), 0, 100))
                 else:
                     s = float(np.clip(means[c] + u + base_off[base] + rng.normal(0, noise_sd), 0, 100))
                 value: float | int = round(s, 1) if k is None else int(np.rint(1 + s / 100 * (k - 1)))
                 rows.append({
                     "participant_id": pid, "block": "hemvip", "paradigm": "rating", "trial_index": t,
-                    "trial_set_id": f"page-{t}", "base": base, "kind": "test",
+                    "trial_set_id": f"{base}-rating", "base": base, "kind": "test",
                     "rt_ms": int(rng.integers(10000, 60000)), "clip_id": f"{c}-{base}", "condition": c,
-                    "position": pos, "scale": scale, "rating": value, "is_reference": int(c == reference),
+                    "position": pos, "scale": scale, "rating": value, "is_reference": int(hidden),
                     "is_anchor": int(c == anchor),
                 })
     df = pd.DataFrame(rows, columns=list(RATING_COLUMNS))

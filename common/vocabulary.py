@@ -43,14 +43,17 @@ attention: an instructed answer; practice: before the test, with feedback; examp
 example in the instructions (from held-out bases, never a test pair)."""
 
 
+PARADIGMS: tuple[str, ...] = ("dimension_choice", "intent_ranking", "pairwise_preference", "rating")
+"""What a trial asks: dimension_choice is the paper's study 1 (which dimension changed, which way);
+intent_ranking its study 2 (which clip fits a label); pairwise_preference and rating the formats
+gesture synthesis is evaluated with today (GENEA's pairwise comparison, HEMVIP-style ratings)."""
+
+SET_ROLES: tuple[str, ...] = ("label", "generic", "mismatch", "condition", "reference", "anchor")
+"""Roles of a clip in a trial set: intent_ranking's label preset, generic agent and mismatched
+presets; a compared condition, the hidden reference and an anchor in preference and rating."""
+
+
 def n_options(n_dimensions: int = len(DIMENSIONS), no_difference: bool = True) -> int:
     """Answer options of a dimension-choice trial: a "more" and a "less" per dimension, plus
     "no difference" where the study offers it (13 for the paper's six dimensions)."""
     return 2 * n_dimensions + (1 if no_difference else 0)
-
-PARADIGMS: tuple[str, ...] = ("dimension_choice", "intent_ranking", "pairwise_preference", "rating")
-"""The study paradigms a block can run (issue 11). dimension_choice: the paper's study 1, two clips,
-which dimension changed and how; intent_ranking: the paper's study 2, K clips ranked (or the best
-picked) by how well they fit a label; pairwise_preference: two conditions side by side, which is
-better (2AFC or a 5-level scale, as in GENEA); rating: N conditions each rated on a slider or a
-Likert scale (HEMVIP/MUSHRA). docs/analysis.md gives each one's tidy table."""

@@ -11,12 +11,13 @@ from analysis.paradigm_load import (
     PREFERENCE_COLUMNS,
     RANKING_COLUMNS,
     RATING_COLUMNS,
+    ROLES,
     load_preference,
     load_ranking,
     load_rating,
 )
 from analysis.simulate_paradigms import simulate_preference, simulate_ranking, simulate_rating
-from common.vocabulary import PARADIGMS
+from common.vocabulary import PARADIGMS, SET_ROLES
 
 
 @pytest.fixture(scope="module")
@@ -37,6 +38,7 @@ def rating() -> pd.DataFrame:
 
 def test_every_loader_is_a_paradigm_of_the_vocabulary():
     assert set(LOADERS) <= set(PARADIGMS) and PARADIGMS[0] == "dimension_choice"
+    assert set(ROLES) <= set(SET_ROLES)  # intent_ranking's roles are the trial sets' roles
 
 
 def test_simulated_tables_load_with_the_contract_columns_first(ranking, preference, rating):
@@ -177,10 +179,26 @@ def test_rating_values(rating):
         load_rating(bad)
     with pytest.raises(ResponseDataError, match="column 'scale'.*slider100 or likertK"):
         load_rating(rating.assign(scale="stars"))
+    # the hidden reference repeats a condition's clip: accepted once per trial, and only as the reference
+    trial = rating.index[(rating["participant_id"] == "P000") & (rating["trial_index"] == 0)]
+    ref = [r for r in trial if rating.loc[r, "is_reference"] == 1][0]
+    copied = [r for r in trial if rating.loc[r, "condition"] == rating.loc[ref, "condition"] and r != ref][0]
+    assert rating.loc[ref, "clip_id"] == rating.loc[copied, "clip_id"]
+    loaded = load_rating(rating)
+    assert loaded.loc[ref, "rated_as"] == "natural (hidden reference)" and loaded.loc[copied, "rated_as"] == "natural"
     bad = rating.copy()
-    plain = bad.index[(bad["is_reference"] == 0) & (bad["is_anchor"] == 0)][0]
-    bad.loc[plain, "is_reference"] = 1
-    with pytest.raises(ResponseDataError, match="column 'is_reference'.*in every trial or in none"):
+    bad.loc[ref, "is_reference"] = 0
+    with pytest.raises(ResponseDataError, match="column 'clip_id'.*the same clip twice in one trial"):
+        load_rating(bad)
+    bad = rating.copy()
+    other = [r for r in trial if rating.loc[r, "condition"] == "A"][0]
+    bad.loc[other, "is_reference"] = 1
+    with pytest.raises(ResponseDataError, match="column 'is_reference'.*at most one hidden reference per trial"):
+        load_rating(bad)
+    bad = rating.copy()
+    anchor = [r for r in trial if rating.loc[r, "is_anchor"] == 1][0]
+    bad.loc[anchor, "is_anchor"] = 0
+    with pytest.raises(ResponseDataError, match="column 'is_anchor'.*an anchor in every trial or in none"):
         load_rating(bad)
     bad = rating.astype({"is_anchor": object})
     bad.loc[0, "is_anchor"] = "maybe"

@@ -82,15 +82,17 @@ def test_condition_means_are_recovered_in_order(study):
     df, _ = study
     res = analyze_rating(df, bootstrap=200, seed=1, exclude_flagged=True)
     c = res.conditions.set_index("condition")
-    assert c.index.tolist() == ["natural", "A", "B", "C", "anchor"]
+    assert c.index.tolist() == ["natural (hidden reference)", "natural", "A", "B", "C", "anchor"]
     truth = df.attrs["simulation"]["means"]
     for cond in ("A", "B", "C"):
         assert abs(c.loc[cond, "mean"] - truth[cond]) < 8
     assert ((c["mean_low"] <= c["mean"]) & (c["mean"] <= c["mean_high"])).all()
     assert ((c["median_low"] <= c["median"]) & (c["median"] <= c["median_high"])).all()
-    assert c.loc["natural", "role"] == "reference" and c.loc["anchor", "role"] == "anchor"
-    agree = res.agreement.set_index("clips")["alpha"]
-    assert agree["all clips"] > agree["test conditions only"]
+    assert c.loc["natural (hidden reference)", "role"] == "reference" and c.loc["anchor", "role"] == "anchor"
+    assert c.loc["natural", "role"] == "condition"
+    agree = res.agreement.set_index("clips")
+    assert agree.loc["all clips", "alpha"] > agree.loc["without reference and anchors", "alpha"]
+    assert agree.loc["all clips", "n_units"] == 3 * 6  # 3 bases x (5 conditions + the hidden reference)
 
 
 def test_wilcoxon_is_scipys_on_participant_means(study):
