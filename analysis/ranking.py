@@ -29,6 +29,7 @@ from typing import Any
 import choix
 import numpy as np
 import pandas as pd
+from scipy.optimize import minimize
 from scipy.stats import binomtest, friedmanchisquare
 from statsmodels.stats.proportion import proportion_confint
 
@@ -230,10 +231,69 @@ def fit_plackett_luce(n_items: int, choices: list[Top1], regularization: float) 
     return np.asarray(choix.ilsr_top1(n_items, choices, alpha=regularization), dtype=float), needs
 
 
+def choice_patterns(per_participant: list[list[Top1]], n_items: int) -> tuple[list[Top1], np.ndarray]:
+    """The distinct top-1 choices (winner, losers as a sorted tuple) and a (participants x patterns) count matrix.
+
+    A bootstrap round's data are then its participant weights times this matrix: few distinct
+    patterns (K clips of a handful of conditions), however many trials.
+    """
+    index: dict[Top1, int] = {}
+    cells: list[tuple[int, int]] = []
+    for i, choices in enumerate(per_participant):
+        for w, losers in choices:
+            key = (w, tuple(sorted(losers)))
+            cells.append((i, index.setdefault(key, len(index))))
+    counts = np.zeros((len(per_participant), len(index)))
+    for i, j in cells:
+        counts[i, j] += 1.0
+    return list(index), counts
+
+
+def fit_plackett_luce_weighted(n_items: int, patterns: list[Top1], weights: np.ndarray,
+                               initial: np.ndarray | None = None) -> np.ndarray:
+    """Plackett-Luce maximum likelihood (log-worths, mean 0) of weighted top-1 choices, by L-BFGS.
+
+    The log-likelihood is sum_p w_p (theta_winner - log sum_{j in set_p} exp theta_j), concave, with
+    the analytic gradient; the same maximum as ``choix.ilsr_top1`` on the patterns repeated w_p times
+    (a test checks it), at a fraction of the cost, which the bootstrap's thousand refits need.
+    """
+    member = np.zeros((len(patterns), n_items))
+    winner = np.zeros((len(patterns), n_items))
+    for k, (w, losers) in enumerate(patterns):
+        member[k, [w, *losers]] = 1.0
+        winner[k, w] = 1.0
+    keep = weights > 0
+    member, winner, wts = member[keep], winner[keep], weights[keep]
+
+    def negloglik(theta: np.ndarray) -> tuple[float, np.ndarray]:
+        z = np.where(member > 0, theta[None, :], -np.inf)
+        top = z.max(axis=1, keepdims=True)
+        e = np.exp(z - top)
+        total = e.sum(axis=1, keepdims=True)
+        lse = (top + np.log(total))[:, 0]
+        ll = float(wts @ (winner @ theta - lse))
+        grad = wts @ (winner - e / total)
+        return -ll, -(grad - grad.mean())
+
+    start = np.zeros(n_items) if initial is None else np.asarray(initial, dtype=float)
+    res = minimize(negloglik, start, jac=True, method="L-BFGS-B", options={"gtol": 1e-9, "maxiter": 500})
+    return np.asarray(res.x - res.x.mean(), dtype=float)
+
+
+def _fit_round(patterns: list[Top1], weights: np.ndarray, start: np.ndarray,
+               regularization: float) -> tuple[np.ndarray, bool]:
+    """One bootstrap refit: the weighted fit when the MLE is finite, else choix's regularised fit."""
+    n = len(start)
+    edges = [(w, loser) for (w, losers), c in zip(patterns, weights, strict=True) if c > 0 for loser in losers]
+    if strongly_connected(n, edges):
+        return fit_plackett_luce_weighted(n, patterns, weights, start), False
+    data = [pat for pat, c in zip(patterns, weights, strict=True) for _ in range(int(round(c)))]
+    return np.asarray(choix.ilsr_top1(n, data, alpha=regularization), dtype=float), True
+
+
 def _worths_table(test: pd.DataFrame, rounds: int, seed: int, level: float, regularization: float,
                   notes: list[str]) -> pd.DataFrame:
     rows = []
-    rng = np.random.default_rng(seed)
     for lab, g in test.groupby("label", sort=True):
         conds = sorted(g["condition"].unique(), key=lambda c: (c != lab, c != GENERIC_CONDITION, c))
         index = {c: i for i, c in enumerate(conds)}
@@ -257,10 +317,10 @@ def _worths_table(test: pd.DataFrame, rounds: int, seed: int, level: float, regu
         boot_w = np.full((rounds, len(conds)), np.nan)
         boot_l = np.full((rounds, len(conds)), np.nan)
         n_reg = 0
+        patterns, counts = choice_patterns([per_participant[p] for p in people], len(conds))
+        W = bootstrap_weights(len(people), rounds, seed) if rounds > 0 else np.zeros((0, len(people)))
         for b in range(rounds):
-            draw = rng.integers(0, len(people), size=len(people))
-            data = [c for i in draw for c in per_participant[people[i]]]
-            t, r = fit_plackett_luce(len(conds), data, regularization)
+            t, r = _fit_round(patterns, W[b] @ counts, theta, regularization)
             n_reg += r
             boot_w[b], boot_l[b] = scaled(t)
         if n_reg:
@@ -341,4 +401,5 @@ def _believability_model(test: pd.DataFrame, level: float, notes: list[str]) -> 
     }, columns=cols)
 
 
-__all__ = ["RankingResult", "analyze_ranking", "fit_plackett_luce", "top1_choices"]
+__all__ = ["RankingResult", "analyze_ranking", "fit_plackett_luce", "fit_plackett_luce_weighted", "choice_patterns",
+           "top1_choices"]

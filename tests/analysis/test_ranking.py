@@ -11,7 +11,13 @@ import pytest
 from scipy.stats import binomtest
 
 from analysis.paradigm_stats import exact_above_chance
-from analysis.ranking import analyze_ranking, fit_plackett_luce, top1_choices
+from analysis.ranking import (
+    analyze_ranking,
+    choice_patterns,
+    fit_plackett_luce,
+    fit_plackett_luce_weighted,
+    top1_choices,
+)
 from analysis.simulate_paradigms import simulate_ranking
 
 LABELS = ("abrupt", "calm", "vigorous")
@@ -156,3 +162,23 @@ def test_hand_computed_ranking_figures():
     assert fr["statistic"] == pytest.approx(expected.statistic) and fr["n_participants"] == 2
     w = res.worths.set_index("condition")
     assert (w.loc["calm", "n_first"], w.loc["abrupt", "n_first"], w.loc["generic", "n_first"]) == (2, 2, 1)
+
+
+def test_the_bootstraps_weighted_fit_is_choixs_maximum():
+    """The refits use a vectorised weighted likelihood; on the full data it must land where choix does."""
+    df = simulate_ranking(n_participants=25, trials_per_label=3, labels=LABELS, best_fraction=0.3, seed=9)
+    g = df[df["label"] == "calm"]
+    conds = sorted(g["condition"].unique())
+    index = {c: i for i, c in enumerate(conds)}
+    per_person: dict[str, list] = {}
+    for (pid, _), tr in g.groupby(["participant_id", "trial_index"]):
+        per_person.setdefault(pid, []).extend(top1_choices(tr, index))
+    patterns, counts = choice_patterns(list(per_person.values()), len(conds))
+    assert counts.sum() == sum(len(v) for v in per_person.values()) and len(patterns) < counts.sum()
+    everything = [c for v in per_person.values() for c in v]
+    np.testing.assert_allclose(fit_plackett_luce_weighted(len(conds), patterns, counts.sum(0)),
+                               choix.ilsr_top1(len(conds), everything), atol=1e-5)
+    weights = np.arange(1, len(per_person) + 1, dtype=float)  # a resample: participant i drawn i times
+    repeated = [c for w, v in zip(weights, per_person.values(), strict=True) for _ in range(int(w)) for c in v]
+    np.testing.assert_allclose(fit_plackett_luce_weighted(len(conds), patterns, weights @ counts),
+                               choix.ilsr_top1(len(conds), repeated), atol=1e-5)
