@@ -4,8 +4,9 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 # Debian packages the project needs: Chromium for the browser tests and the clip playback check,
-# ffmpeg for ffprobe in the stimulus checks, espeak-ng for optional speech tracks, Mesa for EGL rendering.
-APT_PACKAGES := chromium ffmpeg espeak-ng libegl1 libgl1-mesa-dri libgles2
+# ffmpeg for ffprobe in the stimulus checks, Festival (the paper's TTS: word and stress times, audio) with a voice and
+# espeak-ng (its fallback) for speech tracks, Mesa for EGL rendering.
+APT_PACKAGES := chromium ffmpeg espeak-ng festival festvox-us-slt-hts libegl1 libgl1-mesa-dri libgles2
 
 .PHONY: setup system-deps demo test lint bench clean
 

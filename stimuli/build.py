@@ -87,8 +87,33 @@ def design_framing(design: Design) -> Framing:
     return Framing(scales, max(f.reach_fraction for f in framings))
 
 
-def synthesize_clip(design: Design, spec: ClipSpec) -> Animation:
-    """The raw (unpadded) animation of one clip, from the synthesis package's public API."""
+def festival_utterances(design: Design) -> tuple[dict[str, Any], list[str]]:
+    """Utterance bases re-timed by Festival (base id -> Utterance with its word and stress times),
+    when the design has speech and asks for Festival; the warnings say when it falls back."""
+    if not design.speech or design.tts != "festival":
+        return {}, []
+    bases = [b for b in design.bases if b.kind == "utterance"]
+    if not bases:
+        return {}, []
+    from synthesis.markup import parse_utterance, with_speech_timing
+
+    from .festival import available, speak
+
+    if not available(design.voice):
+        return {}, [f"Festival or its voice {design.voice} is not installed: speech timing from the "
+                    "model and espeak-ng audio instead (make setup installs Festival)"]
+    out = {}
+    for b in bases:
+        u = parse_utterance(b.source)
+        spoken = speak([w.text for w in u.words], design.voice)
+        out[b.id] = with_speech_timing(u, [(w.start, w.end, w.stress) for w in spoken.words])
+    return out, []
+
+
+def synthesize_clip(design: Design, spec: ClipSpec,
+                    utterances: dict[str, Any] | None = None) -> Animation:
+    """The raw (unpadded) animation of one clip, from the synthesis package's public API;
+    ``utterances`` replaces a base's utterance file (Festival's timing, `festival_utterances`)."""
     import synthesis
 
     base = design.base(spec.base)
@@ -102,8 +127,9 @@ def synthesize_clip(design: Design, spec: ClipSpec) -> Animation:
         # filter (activation > 1 - oac) already gives the rest pose held at oac = 0.
         return synthesis.synthesize_gesture(
             base.source, expressivity=spec.values(), profile=profile, agent=agent, fps=fps)
+    source = (utterances or {}).get(base.id, base.source)
     return synthesis.synthesize_utterance(
-        base.source, agent=agent, expressivity=spec.values(), profile=profile, fps=fps)
+        source, agent=agent, expressivity=spec.values(), profile=profile, fps=fps)
 
 
 def clip_features(anim: Animation) -> dict[str, float]:
@@ -115,6 +141,25 @@ def clip_features(anim: Animation) -> dict[str, float]:
         f = float(v)
         out[str(k)] = round(f, 6) if np.isfinite(f) else 0.0
     return out
+
+
+def speech_alignment(raw: dict[ClipSpec, Animation], fps: float
+                     ) -> tuple[dict[str, float], dict[ClipSpec, int]]:
+    """Where each base's speech starts (s after the lead-in) and how many frames each clip's motion
+    is delayed so that it stays on its speech.
+
+    A plan starts its clock at the first movement (``time_offset`` is where the speech starts on
+    that clock), and a change of expressivity moves the first movement: without this, the speech
+    of a pair's two clips would start at different instants, a cue that names the change. So a
+    base's speech starts at the latest offset of its clips, and every other clip is delayed by
+    whole frames (the motion is at most half a frame off its speech); the audio of every clip of
+    a base is then identical.
+    """
+    offsets = {s: float(a.meta.get("time_offset", 0.0) or 0.0) for s, a in raw.items()}
+    at: dict[str, float] = {}
+    for s, o in offsets.items():
+        at[s.base] = max(at.get(s.base, o), o)
+    return at, {s: int(round((at[s.base] - o) * fps)) for s, o in offsets.items()}
 
 
 def pad(anim: Animation, lead_frames: int, total_frames: int) -> Animation:
@@ -152,7 +197,13 @@ def render_job(key: str, rotations: np.ndarray, root_positions: np.ndarray, fps:
     mp4, png, meta = cache.paths(key)
     mp4.parent.mkdir(parents=True, exist_ok=True)
     audio = None
-    if audio_text:
+    if isinstance(audio_text, dict) and "festival" in audio_text:
+        # Festival is deterministic per voice and text: the parent's timing, this worker's audio
+        from .festival import speak, write_track
+
+        speech = speak(audio_text["words"], audio_text["festival"])
+        audio = write_track(speech, audio_text["offset"], anim.n_frames / fps, mp4.with_suffix(".wav"))
+    elif audio_text:
         from .speech import speech_track
 
         audio = speech_track(audio_text, anim.n_frames / fps, mp4.with_suffix(".wav"))
@@ -205,10 +256,12 @@ def build_stimuli(design_path: str | Path, out_dir: str | Path, workers: int | N
     specs = design.clips()
     pairs = design.pairs()
 
+    timed, tts_warnings = festival_utterances(design)
     raw: dict[ClipSpec, Animation] = {}
     for spec in specs:
         try:
-            raw[spec] = (synthesizer or synthesize_clip)(design, spec)
+            raw[spec] = (synthesizer(design, spec) if synthesizer is not None
+                         else synthesize_clip(design, spec, timed))
         except UnmatchedFunctionsError as e:  # the design points at markup that cannot gesture
             raise DesignError(f"base {spec.base!r}: utterance {e.source}: function name(s) "
                               f"{', '.join(e.names)} match no lexicon gesture", design.path) from None
@@ -216,17 +269,24 @@ def build_stimuli(design_path: str | Path, out_dir: str | Path, workers: int | N
             raise RuntimeError(f"{design.path}: base {spec.base!r} at {spec.values()}: {e}") from e
     lead = int(round(design.lead_in_s * fps))
     tail = int(round(design.tail_s * fps))
-    length = {b.id: lead + tail + max(raw[s].n_frames for s in specs if s.base == b.id)
+    speech_at, extra = speech_alignment(raw, fps) if design.speech else ({}, {s: 0 for s in specs})
+    length = {b.id: lead + tail + max(raw[s].n_frames + extra[s] for s in specs if s.base == b.id)
               for b in design.bases if any(s.base == b.id for s in specs)}
     clips: dict[ClipSpec, dict[str, Any]] = {}
     jobs: list[tuple[ClipSpec, str, Animation, int, Any]] = []
     for spec in specs:
-        anim = pad(raw[spec], lead, length[spec.base])
-        audio_text = _speech_words(raw[spec], lead / fps) if design.speech else None
+        anim = pad(raw[spec], lead + extra[spec], length[spec.base])
+        audio_text: Any = None
+        if design.speech:  # the base's speech starts at the same instant in every clip of it
+            own = float(raw[spec].meta.get("time_offset", 0.0) or 0.0)
+            audio_text = _speech_words(raw[spec], lead / fps + speech_at[spec.base] - own)
+        if audio_text and spec.base in timed:  # Festival's own audio, at the synthesis times
+            audio_text = {"festival": design.voice, "words": [w[0] for w in audio_text],
+                          "offset": round(speech_at[spec.base] + lead / fps, 4)}
         key = clip_key(anim, settings, camera, json.dumps(audio_text) if audio_text else None)
         clips[spec] = {"key": key, "anim": anim, "features": clip_features(raw[spec])}
         if cache.lookup(key) is None and all(j[1] != key for j in jobs):  # identical motion once
-            jobs.append((spec, key, anim, poster_frame(anim, lead), audio_text))
+            jobs.append((spec, key, anim, poster_frame(anim, lead + extra[spec]), audio_text))
 
     rendered = 0
     log = out / PROGRESS
@@ -278,7 +338,7 @@ def build_stimuli(design_path: str | Path, out_dir: str | Path, workers: int | N
     log.unlink(missing_ok=True)  # everything is in the manifest now
     return BuildReport(out, mpath, len(specs), len(pairs), rendered, len(specs) - len(jobs),
                        time.perf_counter() - t0, desc, report, report.failed_pairs,
-                       design.warnings() + barely, design.reconciled())
+                       design.warnings() + tts_warnings + barely, design.reconciled())
 
 
 def _perceptibility(design: Design, manifest: dict[str, Any], clips: dict[ClipSpec, dict[str, Any]],

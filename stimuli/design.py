@@ -19,6 +19,7 @@ from common.vocabulary import DIMENSION_DEFAULTS, DIMENSION_RANGES, DIMENSIONS
 from synthesis.errors import SynthesisInputError
 from synthesis.expressivity import expressivity_table
 
+from .festival import DEFAULT_VOICE, VOICES
 from .paradigms import (
     CONDITION,
     PARADIGM_NAMES,
@@ -147,6 +148,8 @@ class Design:
     paradigm_settings: tuple[tuple[str, Any], ...] = ()  # the paradigm's table, checked
     conditions: tuple[Condition, ...] = ()
     # [perceptibility]: measure every pair, and the least changed_fraction per dimension
+    tts: str = "festival"
+    voice: str = DEFAULT_VOICE
     perceptibility_enabled: bool = True
     perceptibility_thresholds: tuple[tuple[str, float], ...] = ()
 
@@ -337,7 +340,11 @@ CHECKS = Table({
 RENDER = Table({**RENDER_SPEC.fields,
                 "lead_in_s": number(0, 5, 0.3, doc="rest pose shown before the movement"),
                 "tail_s": number(0, 5, 0.3, doc="rest pose shown after it"),
-                "speech": flag(False)}, what="render setting")
+                "speech": flag(False),
+                "tts": choice(("festival", "espeak"), "festival",
+                              doc="festival: its word and stress times place the strokes; espeak: the model's times"),
+                "voice": choice(tuple(VOICES), DEFAULT_VOICE, doc="the Festival voice")},
+               what="render setting")
 DESIGN = Table({
     "name": text(None, min_len=1),
     "description": text(""),
@@ -430,7 +437,7 @@ def _build(v: dict[str, Any], doc: TomlDoc, path: Path) -> Design:
         magnitudes=tuple(v["magnitudes"]), counterbalance=v["counterbalance"],
         catch_per_base=v["catch_per_base"], practice=v["practice"], practice_bases=tuple(pbases),
         bases=tuple(bases), render=settings, lead_in_s=rt["lead_in_s"], tail_s=rt["tail_s"],
-        speech=rt["speech"], checks=checks, level_overrides=tuple(overrides),
+        speech=rt["speech"], tts=rt["tts"], voice=rt["voice"], checks=checks, level_overrides=tuple(overrides),
         example_bases=tuple(ebases), paradigm=paradigm,
         paradigm_settings=tuple((k, tuple(x) if isinstance(x, list) else x)
                                 for k, x in (paradigm_table or {}).items()),

@@ -10,8 +10,8 @@ from __future__ import annotations
 import math
 import re
 import xml.parsers.expat
-from collections.abc import Mapping
-from dataclasses import dataclass, field
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -51,6 +51,7 @@ class Word:
     start: float
     end: float
     line: int
+    stress: float | None = None  # a TTS's onset of the stressed syllable's vowel (s), if known
 
     @property
     def duration(self) -> float:
@@ -374,6 +375,25 @@ def _assemble(b: _Builder) -> Utterance:
         raise SynthesisInputError(f"duplicate tag id {f.id!r}", b.source, f.line)
     return Utterance(words, tuple(clauses), tuple(emphases), tuple(functions), turn, b.source,
                      all(timed_flags), root.attrs.get("id", ""))
+
+
+def with_speech_timing(u: Utterance, timings: Sequence[tuple[float, float, float | None]],
+                       source: str | None = None) -> Utterance:
+    """``u`` with every word's (start, end, stressed-syllable time) from a TTS (stimuli/festival.py).
+
+    The theme and rheme spans follow their words; ``timed`` becomes true: the speech-timing model
+    is no longer used for this utterance. Raises ``SynthesisInputError`` when the counts differ.
+    """
+    if len(timings) != len(u.words):
+        raise SynthesisInputError(f"{len(timings)} word timings for {len(u.words)} words", u.source)
+    words = tuple(replace(w, start=float(t[0]), end=float(t[1]),
+                          stress=None if t[2] is None else float(t[2]))
+                  for w, t in zip(u.words, timings, strict=True))
+    for a, b in zip(words, words[1:], strict=False):
+        if not (a.start < a.end <= b.start + 1e-9):
+            raise SynthesisInputError(f"word timings out of order at {a.text!r} / {b.text!r}", u.source)
+    clauses = tuple(replace(c, start=words[c.first].start, end=words[c.last].end) for c in u.clauses)
+    return replace(u, words=words, clauses=clauses, timed=True, source=source or u.source)
 
 
 def describe(u: Utterance) -> dict[str, Any]:

@@ -195,8 +195,10 @@ def plan_tags(u: Utterance, lexicon: Lexicon, turn: Expressivity, profile: Profi
     anchor_fraction = profile.timing.anchor_fraction
 
     def accent_time(word_index: int) -> float:
+        """The stressed syllable's time: a TTS's vowel onset where the words carry one
+        (``Word.stress``), else the model's fraction of the word (docs/markup-format.md)."""
         w = u.words[word_index]
-        return w.start + anchor_fraction * w.duration
+        return w.stress if w.stress is not None else w.start + anchor_fraction * w.duration
 
     accents = tuple(accent_time(e.first) for e in u.emphases)
     filtered: list[str] = []
