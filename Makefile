@@ -26,6 +26,9 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e ".[test]"
+	# the character's CC0 assets: the pinned anny wheel via `pip download --no-deps`, verified and
+	# extracted into ~/.cache/gesturelab/assets (stimuli/assets.py; needs PyPI once per machine)
+	$(PY) -m stimuli.assets
 	touch $(STAMP)
 
 demo: setup

@@ -353,6 +353,7 @@ def _manifest(design: Design, clips: dict[ClipSpec, dict[str, Any]], pairs: list
         "created": datetime.now(UTC).isoformat(timespec="seconds"),
         "software": {"gesturelab": _version(), "stimuli": STIMULI_VERSION},
         "profile": design.profile, "scheme": design.scheme, "seed": design.seed,
+        "avatar": _avatar_record(settings.avatar),
         "checks_config": {"margin": checks.margin, "tolerance": checks.tolerance,
                           "tolerances": dict(checks.tolerances),
                           "exempt_others": list(checks.exempt_others),
@@ -361,6 +362,19 @@ def _manifest(design: Design, clips: dict[ClipSpec, dict[str, Any]], pairs: list
         # pairs not listed because they would repeat another pair's clips (Design.reconciled)
         "reconciled": [{"kept": k, "dropped": d} for k, d in design.reconciled()],
     }
+
+
+def _avatar_record(avatar: str) -> dict[str, Any]:
+    """Which avatar the clips show and the version of its geometry (and assets, for the
+    character): the same strings that enter every clip's cache key."""
+    from .render import avatar_identity
+
+    rec: dict[str, Any] = {"name": avatar, "version": avatar_identity(avatar)}
+    if avatar == "character":
+        from .assets import ASSET_VERSION
+
+        rec["assets"] = ASSET_VERSION
+    return rec
 
 
 def _version() -> str:

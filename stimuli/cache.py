@@ -52,7 +52,8 @@ def _unkeyed_camera(settings: RenderSettings) -> str:
 def clip_key(anim: Animation, settings: RenderSettings, camera: Camera,
              audio: str | None = None) -> str:
     """The cache key of one clip (64 hex digits); ``camera`` is the one it is rendered with."""
-    ident = {"motion": motion_digest(anim), "render": settings.key(), **render_identity(),
+    ident = {"motion": motion_digest(anim), "render": settings.key(),
+             **render_identity(settings.avatar),
              "stimuli": STIMULI_VERSION, "audio": audio or ""}
     if camera.fingerprint() != _unkeyed_camera(settings):
         ident["framing"] = camera.fingerprint()

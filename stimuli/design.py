@@ -15,12 +15,12 @@ from typing import Any, Literal, overload
 from synthesis.errors import SynthesisInputError, TomlLines, load_toml
 from synthesis.vocab import DIMENSION_DEFAULTS, DIMENSION_RANGES, DIMENSIONS
 
-from .render import RenderSettings
+from .render import AVATARS, RenderSettings
 
 SCHEMES = ("neutral_vs_modified", "low_vs_high")
 _TOP_KEYS = {"name", "description", "seed", "profile", "scheme", "dimensions", "magnitudes",
              "counterbalance", "catch_per_base", "practice", "practice_bases", "example_bases",
-             "levels", "render", "checks", "bases"}
+             "levels", "render", "checks", "bases", "avatar"}
 _RENDER_KEYS = {"width", "height", "fps", "background", "supersample", "crf", "yfov_deg",
                 "margin", "lead_in_s", "tail_s", "speech"}
 _CHECK_KEYS = {"margin", "tolerance", "tolerances", "exempt_others", "allow"}
@@ -340,6 +340,11 @@ def _parse(data: dict[str, Any], lines: TomlLines, path: Path) -> Design:
             raise fail("background must be a list of 3 or 4 floats in [0, 1]", "render",
                        "background")
         kwargs["background"] = tuple(float(c) for c in bg)
+    # The avatar is a factor of the study (one per design): every clip of the set shows it.
+    avatar = get(data, "avatar", str, "mannequin")
+    if avatar not in AVATARS:
+        raise fail(f"avatar must be one of {', '.join(AVATARS)}, got {avatar!r}", "avatar")
+    kwargs["avatar"] = avatar
     try:
         settings = RenderSettings(**kwargs)
     except (ValueError, TypeError) as e:

@@ -1,4 +1,4 @@
-"""Offscreen rendering of the posed mannequin with pyrender (EGL, OSMesa fallback).
+"""Offscreen rendering of the posed avatar (mannequin or character) with pyrender (EGL, OSMesa fallback).
 
 Why these choices:
 - ``PYOPENGL_PLATFORM`` must be set before PyOpenGL is first imported, so it is set here, at import
@@ -57,6 +57,9 @@ from .avatar import avatar_digest, joint_meshes, joint_poses  # noqa: E402
 
 HAND_REACH = 0.20  # m from the wrist to the farthest fingertip, with a little slack
 BODY_BOX = ((-0.26, -0.16, -0.20), (0.26, 0.92, 0.16))  # trunk, head, hanging hands at rest
+# The character's head is taller than the mannequin's egg (crown at 0.99 m above the root).
+BODY_BOXES = {"mannequin": BODY_BOX, "character": ((-0.26, -0.16, -0.20), (0.26, 1.00, 0.16))}
+AVATARS = tuple(BODY_BOXES)
 
 
 @dataclass(frozen=True)
@@ -71,8 +74,11 @@ class RenderSettings:
     margin: float = 0.04  # fraction of the half-frame kept free at the edges
     supersample: int = 1  # extra anti-aliasing on top of pyrender's 4x MSAA (render k x larger)
     crf: int = 20  # H.264 constant rate factor (lower = better)
+    avatar: str = "mannequin"  # mannequin | character (stimuli.character)
 
     def __post_init__(self) -> None:
+        if self.avatar not in AVATARS:
+            raise ValueError(f"avatar must be one of {', '.join(AVATARS)}, got {self.avatar!r}")
         for name in ("width", "height"):
             v = getattr(self, name)
             if not isinstance(v, int) or v < 16 or v > 4096 or v % 2:
@@ -91,7 +97,12 @@ class RenderSettings:
             raise ValueError(f"render.crf must be in [0, 51], got {self.crf!r}")
 
     def key(self) -> str:
-        return json.dumps(asdict(self), sort_keys=True)
+        """JSON of every field; the default avatar is left out so that mannequin clips keep the
+        keys they had before the avatar became a setting."""
+        d = asdict(self)
+        if d["avatar"] == "mannequin":
+            del d["avatar"]
+        return json.dumps(d, sort_keys=True)
 
 
 @dataclass(frozen=True)
@@ -189,8 +200,9 @@ def frame_camera(settings: RenderSettings, framing: Framing) -> Camera:
     """The one camera for every clip of these settings and framing: fits gesture space + hands +
     body."""
     wrists = gesture_space_points(framing)
-    lo = np.minimum(wrists.min(axis=0) - HAND_REACH, BODY_BOX[0])
-    hi = np.maximum(wrists.max(axis=0) + HAND_REACH, BODY_BOX[1])
+    body = BODY_BOXES[settings.avatar]
+    lo = np.minimum(wrists.min(axis=0) - HAND_REACH, body[0])
+    hi = np.maximum(wrists.max(axis=0) + HAND_REACH, body[1])
     corners = np.array(np.meshgrid(*zip(lo, hi, strict=True), indexing="ij")).reshape(3, -1).T
     cx, cy = (lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0
     aspect = settings.width / settings.height
@@ -257,13 +269,7 @@ class AvatarScene:
             self.nodes.append(scene.add(pyrender.Mesh(primitives=prims), name=jm.joint))
             idx.append(jm.index)
         self.indices = np.array(idx)
-        cam = pyrender.PerspectiveCamera(yfov=self.camera.yfov, aspectRatio=self.camera.aspect,
-                                         znear=0.05, zfar=20.0)
-        scene.add(cam, pose=self.camera.pose)
-        for direction, intensity in (((-0.4, 0.5, 1.0), 2.4), ((0.6, 0.2, 0.8), 0.9),
-                                     ((0.0, 0.6, -1.0), 0.6)):
-            scene.add(pyrender.DirectionalLight(color=np.ones(3), intensity=intensity),
-                      pose=_look_along(-np.array(direction, dtype=float)))
+        _add_camera_and_lights(scene, camera)
         self.scene = scene
 
     def pose(self, positions: np.ndarray, rotations: np.ndarray) -> None:
@@ -274,14 +280,80 @@ class AvatarScene:
 
     def render(self) -> np.ndarray:
         """(H, W, 3) uint8 of the current pose."""
-        s = self.settings
-        k = s.supersample
-        with _LOCK:
-            r = get_renderer(s.width * k, s.height * k)
-            colour, _ = r.render(self.scene)
-        if k > 1:
-            colour = colour.reshape(s.height, k, s.width, k, 3).mean(axis=(1, 3)).astype(np.uint8)
-        return np.ascontiguousarray(colour)
+        return _render_scene(self.scene, self.settings)
+
+
+def _add_camera_and_lights(scene: Any, camera: Camera) -> None:
+    """The fixed camera and the three directional lights every avatar is lit with."""
+    import pyrender
+
+    cam = pyrender.PerspectiveCamera(yfov=camera.yfov, aspectRatio=camera.aspect, znear=0.05,
+                                     zfar=20.0)
+    scene.add(cam, pose=camera.pose)
+    for direction, intensity in (((-0.4, 0.5, 1.0), 2.4), ((0.6, 0.2, 0.8), 0.9),
+                                 ((0.0, 0.6, -1.0), 0.6)):
+        scene.add(pyrender.DirectionalLight(color=np.ones(3), intensity=intensity),
+                  pose=_look_along(-np.array(direction, dtype=float)))
+
+
+def _render_scene(scene: Any, settings: RenderSettings) -> np.ndarray:
+    """(H, W, 3) uint8 of ``scene`` with the process's renderer (supersampled if asked)."""
+    k = settings.supersample
+    with _LOCK:
+        r = get_renderer(settings.width * k, settings.height * k)
+        colour, _ = r.render(scene)
+    if k > 1:
+        colour = colour.reshape(settings.height, k, settings.width, k, 3).mean(
+            axis=(1, 3)).astype(np.uint8)
+    return np.ascontiguousarray(colour)
+
+
+class CharacterScene:
+    """A pyrender scene holding the character as ONE mesh; ``pose`` re-skins it in numpy and
+    refreshes its vertex buffer in place (no new GL objects per frame)."""
+
+    def __init__(self, settings: RenderSettings, camera: Camera) -> None:
+        import pyrender
+
+        from .character import load_character
+
+        self.settings = settings
+        self.camera = camera
+        self.model = load_character()
+        m = self.model
+        scene = pyrender.Scene(bg_color=np.array(settings.background, dtype=float),
+                               ambient_light=np.array([0.30, 0.30, 0.32], dtype=float))
+        mat = pyrender.MetallicRoughnessMaterial(baseColorFactor=np.ones(4), metallicFactor=0.0,
+                                                 roughnessFactor=0.8)
+        self.primitive = pyrender.Primitive(positions=m.rest, normals=m.normals,
+                                            color_0=m.colours, indices=m.faces, material=mat)
+        scene.add(pyrender.Mesh(primitives=[self.primitive]), name="character")
+        _add_camera_and_lights(scene, camera)
+        self.scene = scene
+        self._colours = np.asarray(m.colours, dtype=np.float32)
+
+    def pose(self, positions: np.ndarray, rotations: np.ndarray,
+             face: dict[str, float] | None = None) -> None:
+        """Skin the mesh for one frame ((J, 3) positions, (J, 3, 3) rotations, face units)."""
+        verts, normals = self.model.skin(positions, rotations, face)
+        p = self.primitive
+        # Kept on the primitive too: pyrender re-uploads from these if it drops the buffers.
+        p.positions = verts
+        p.normals = normals
+        if p._vaid is not None and p._buffers:  # already on the GPU: overwrite its vertex buffer
+            from OpenGL import GL
+
+            data = np.ascontiguousarray(
+                np.hstack([p.positions, p.normals, self._colours]), dtype=np.float32)
+            with _LOCK:
+                r = _RENDERER.get("r")
+                if r is not None:
+                    r._platform.make_current()
+                GL.glBindBuffer(GL.GL_ARRAY_BUFFER, p._buffers[0])
+                GL.glBufferSubData(GL.GL_ARRAY_BUFFER, 0, data.nbytes, data)
+
+    def render(self) -> np.ndarray:
+        return _render_scene(self.scene, self.settings)
 
 
 def _look_along(direction: np.ndarray) -> np.ndarray:
@@ -296,15 +368,16 @@ def _look_along(direction: np.ndarray) -> np.ndarray:
     return p
 
 
-_SCENES: dict[str, AvatarScene] = {}
+_SCENES: dict[str, AvatarScene | CharacterScene] = {}
 
 
-def scene_for(settings: RenderSettings, camera: Camera) -> AvatarScene:
+def scene_for(settings: RenderSettings, camera: Camera) -> AvatarScene | CharacterScene:
     """Scenes are cached per settings and camera so a worker builds the meshes once for all its
     clips."""
     key = settings.key() + camera.fingerprint()
     if key not in _SCENES:
-        _SCENES[key] = AvatarScene(settings, camera)
+        cls = CharacterScene if settings.avatar == "character" else AvatarScene
+        _SCENES[key] = cls(settings, camera)
     return _SCENES[key]
 
 
@@ -324,10 +397,20 @@ def render_still(anim: Animation, settings: RenderSettings, camera: Camera,
     return scene.render()
 
 
-def render_identity() -> dict[str, str]:
+def avatar_identity(avatar: str = "mannequin") -> str:
+    """The avatar's version string: the mannequin's geometry digest, or the character's code and
+    asset versions (stimuli.character.character_digest)."""
+    if avatar == "character":
+        from .character import character_digest
+
+        return character_digest()
+    return avatar_digest()
+
+
+def render_identity(avatar: str = "mannequin") -> dict[str, str]:
     """What besides settings determines pixels: avatar and renderer versions (cache key part)."""
     try:
         from pyrender.version import __version__ as pv
     except Exception:  # pragma: no cover
         pv = "unknown"
-    return {"avatar": avatar_digest(), "pyrender": str(pv)}
+    return {"avatar": avatar_identity(avatar), "pyrender": str(pv)}

@@ -1,0 +1,392 @@
+"""The humanlike character: the CC0 MakeHuman base mesh, skinned with numpy to the synthesis skeleton.
+
+Why this design (docs/character.md has the figures):
+- Retargeting happens once, at load: the mesh (an A-pose with bent elbows) is *conformed* to the
+  synthesis skeleton's rest pose. Every rig bone is assigned to the synthesis joint whose segment
+  it lies in, and each synthesis joint gets one affine map that takes the mesh's landmark joints
+  (the base mesh's joint cubes) onto the skeleton's rest joints: a global similarity for the trunk,
+  and for limbs a rotation (segment direction + the palm's lateral axis, so the twist is right)
+  with a stretch along the segment so its length is exactly the skeleton's. Blending these maps
+  with the rig's weights gives a rest mesh whose joints sit on the synthesis joints.
+- After that, posing needs nothing but the synthesis joint frames: joint j's skinning matrix is
+  ``[R_j | p_j - R_j p_j^rest]`` from ``Animation.global_rotations/global_positions`` (the rest
+  rotations are the identity). The IK's segment lengths are the GRETA engine's and are kept; the
+  mesh is adapted to them, so mannequin and character clips of one design show the same motion.
+- Linear blend skinning with the top-4 joints per vertex, stored as a dense (V, J) matrix: one
+  (V, J) x (J, 12) matmul per frame blends all skinning matrices, then one batched product
+  moves the vertices. The face units (jawOpen, blinks) are conformed the same way and added
+  before skinning, so the jaw is ready for speech.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+
+from synthesis.skeleton import FINGERS, Skeleton, default_skeleton
+
+from .assets import ASSET_VERSION, load_character_data
+
+# Bump whenever conformation, colours or the kept geometry change: part of every clip's cache key.
+CHARACTER_VERSION = "character-1"
+TOP_K = 4  # joints per vertex; the 5th-largest rig weight is below 2 % on this mesh
+# Fraction of the body's triangles removed by quadric decimation: at stimulus sizes the full
+# 27 k triangles are mostly sub-pixel (the head alone has 9.5 k), and llvmpipe's cost is per
+# triangle; docs/character.md has the measurements behind the value.
+DECIMATE = 0.6
+
+# Linear RGBA vertex colours per region.
+SKIN = (0.80, 0.60, 0.48, 1.0)
+SHIRT = (0.28, 0.40, 0.55, 1.0)
+TROUSERS = (0.24, 0.25, 0.30, 1.0)
+HAIR = (0.22, 0.16, 0.12, 1.0)
+LIPS = (0.66, 0.38, 0.36, 1.0)
+EYE_WHITE = (0.92, 0.91, 0.88, 1.0)
+IRIS = (0.18, 0.12, 0.08, 1.0)
+TEETH = (0.90, 0.88, 0.80, 1.0)
+TONGUE = (0.62, 0.30, 0.30, 1.0)
+SHOES = (0.12, 0.10, 0.10, 1.0)
+_SIDES = {"R": "r", "L": "l"}
+_BELT = 0.08  # m above the root (world y) where the shirt meets the trousers
+
+
+def bone_joint(bone: str) -> str:
+    """The synthesis joint whose rigid segment drives rig bone ``bone`` (the retarget mapping).
+
+    The trunk split follows the heights of the conformed rig joints: spine05-04 lie below the
+    skeleton's spine joint (solar plexus), spine03-02 between it and the chest joint, spine01
+    and the shoulder girdle above. The skeleton has no legs, jaw or eye joints: legs go with the
+    pelvis, the face with the head (the jaw opens with the jawOpen face unit instead).
+    """
+    name, _, side = bone.partition(".")
+    s = _SIDES.get(side, "")
+    if name.startswith("finger"):
+        k, i = name[len("finger"):].split("-")
+        return f"{s}_{FINGERS[int(k) - 1]}{i}"
+    if name.startswith(("metacarpal", "wrist")):
+        return f"{s}_wrist"
+    if name.startswith("lowerarm"):
+        return f"{s}_elbow"
+    if name.startswith("upperarm"):
+        return f"{s}_shoulder"
+    if name in ("spine01", "clavicle", "shoulder01", "breast"):
+        return "chest"
+    if name in ("spine02", "spine03"):
+        return "spine"
+    if name.startswith(("neck",)):
+        return "neck"
+    if name in ("root", "spine04", "spine05", "pelvis") or name.startswith(
+            ("upperleg", "lowerleg", "foot", "toe")):
+        return "pelvis"
+    return "head"
+
+
+# Mesh landmarks (joint cubes of base.obj) of the synthesis joints they correspond to.
+def _landmark(joint: str) -> str:
+    body = {"pelvis": "joint-pelvis", "spine": "joint-spine-3", "chest": "joint-spine-1",
+            "neck": "joint-neck", "head": "joint-head"}
+    if joint in body:
+        return body[joint]
+    s, _, rest = joint.partition("_")
+    limb = {"shoulder": "shoulder", "elbow": "elbow", "wrist": "hand"}
+    if rest in limb:
+        return f"joint-{s}-{limb[rest]}"
+    finger, i = rest[:-1], rest[-1]
+    return f"joint-{s}-finger-{FINGERS.index(finger) + 1}-{i}"
+
+
+def _tip(side: str, finger: str) -> str:
+    return f"joint-{side}-finger-{FINGERS.index(finger) + 1}-4"
+
+
+@dataclass(frozen=True, eq=False)
+class CharacterModel:
+    """The conformed character: rest mesh in the synthesis rest pose, weights, colours, targets.
+
+    ``rest`` (V, 3) are the vertices of the rendered mesh (eyes, teeth and tongue included),
+    ``faces`` (F, 3); ``joint_index``/``joint_weight`` (V, TOP_K) the skinning joints and weights
+    (rows sum to 1); ``targets`` maps
+    a face unit to its (V, 3) displacement in the rest pose; ``cubes`` maps a synthesis joint to the
+    (8, 3) rest positions of its joint cube and ``cube_weights`` to their (8, J) weights (tests).
+    """
+
+    rest: np.ndarray
+    normals: np.ndarray
+    faces: np.ndarray
+    colours: np.ndarray
+    joint_index: np.ndarray
+    joint_weight: np.ndarray
+    rest_joints: np.ndarray  # (J, 3) synthesis rest joint positions
+    targets: dict[str, np.ndarray]
+    cubes: dict[str, tuple[np.ndarray, np.ndarray]]
+    scale: float  # the global mesh scale (mesh metres -> skeleton metres)
+    segments: dict[str, tuple[float, float]]  # segment: (mesh length x scale, skeleton length)
+
+    @property
+    def n_vertices(self) -> int:
+        return int(self.rest.shape[0])
+
+    def skinning_matrices(self, positions: np.ndarray, rotations: np.ndarray) -> np.ndarray:
+        """(J, 3, 4) per-joint skinning matrices of one frame's world joint frames."""
+        m = np.empty((len(positions), 3, 4))
+        m[:, :, :3] = rotations
+        m[:, :, 3] = positions - np.einsum("jab,jb->ja", rotations, self.rest_joints)
+        return m
+
+    def skin(self, positions: np.ndarray, rotations: np.ndarray,
+             face: dict[str, float] | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(V, 3) skinned vertices and (V, 3) unit normals of one frame; ``face`` weights face
+        units (e.g. {"jawOpen": 0.4}), added in the rest pose before skinning."""
+        x = self.rest
+        if face:
+            for unit, v in face.items():
+                if v:
+                    x = x + np.float32(v) * self.targets[unit]
+        m = self._matrix_columns(positions, rotations)
+        # Top-K gather: K (V, 12) blended matrix rows; cheaper than a dense (V, J) matmul,
+        # whose inner dimension is too small for BLAS to be efficient.
+        blend = self.joint_weight[:, 0:1] * m[self.joint_index[:, 0]]
+        for k in range(1, self.joint_index.shape[1]):
+            blend += self.joint_weight[:, k:k + 1] * m[self.joint_index[:, k]]
+        verts = _apply(blend, x, translate=True)
+        n = _apply(blend, self.normals, translate=False)
+        n /= np.maximum(np.sqrt(np.einsum("va,va->v", n, n))[:, None], 1e-12)
+        return verts, n
+
+    def skin_points(self, positions: np.ndarray, rotations: np.ndarray, points: np.ndarray,
+                    weights: np.ndarray) -> np.ndarray:
+        """(P, 3) rest points with dense (P, J) weights, skinned like the mesh (the tests' joint
+        cubes)."""
+        blend = weights @ self._matrix_columns(positions, rotations).astype(float)
+        return _apply(blend, points, translate=True)
+
+    def _matrix_columns(self, positions: np.ndarray, rotations: np.ndarray) -> np.ndarray:
+        """(J, 12) skinning matrices, each as its four columns (the layout of :func:`_apply`)."""
+        m = self.skinning_matrices(positions, rotations)
+        return np.ascontiguousarray(m.transpose(0, 2, 1), dtype=np.float32).reshape(len(m), 12)
+
+
+def _apply(blend: np.ndarray, x: np.ndarray, translate: bool) -> np.ndarray:
+    """Rows of ``blend`` (V, 12: the columns of 3x4 matrices) applied to (V, 3) points."""
+    out = blend[:, 0:3] * x[:, 0:1]
+    out += blend[:, 3:6] * x[:, 1:2]
+    out += blend[:, 6:9] * x[:, 2:3]
+    if translate:
+        out += blend[:, 9:12]
+    return out
+
+
+# ------------------------------------------------------------------------- conformation
+def _rotation_from(pairs: list[tuple[np.ndarray, np.ndarray, float]]) -> np.ndarray:
+    """The rotation R minimising sum w |R a - b|^2 over weighted direction pairs (Kabsch)."""
+    h = sum(w * np.outer(b, a) for a, b, w in pairs)
+    u, _, vt = np.linalg.svd(h)
+    d = np.sign(np.linalg.det(u @ vt))
+    return np.asarray(u @ np.diag([1.0, 1.0, d]) @ vt)
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v)
+
+
+def _conform_maps(skel: Skeleton, cube: dict[str, np.ndarray]) -> tuple[
+        dict[str, np.ndarray], float, dict[str, tuple[float, float]]]:
+    """Per synthesis joint, the (3, 4) affine map from mesh rest space to skeleton rest space."""
+    rest = skel.rest_positions()
+    p = {n: rest[i] for i, n in enumerate(skel.names)}
+    m = {n: cube[_landmark(n)] for n in skel.names}
+    ratios = {  # skeleton / mesh lengths that fix the global scale (geometric mean)
+        "shoulder width": (np.linalg.norm(m["r_shoulder"] - m["l_shoulder"]),
+                           np.linalg.norm(p["r_shoulder"] - p["l_shoulder"])),
+    }
+    for s in ("r", "l"):
+        ratios[f"{s} upper arm"] = (np.linalg.norm(m[f"{s}_elbow"] - m[f"{s}_shoulder"]),
+                                    np.linalg.norm(p[f"{s}_elbow"] - p[f"{s}_shoulder"]))
+        ratios[f"{s} forearm"] = (np.linalg.norm(m[f"{s}_wrist"] - m[f"{s}_elbow"]),
+                                  np.linalg.norm(p[f"{s}_wrist"] - p[f"{s}_elbow"]))
+        ratios[f"{s} hand (wrist to middle knuckle)"] = (
+            np.linalg.norm(m[f"{s}_middle1"] - m[f"{s}_wrist"]),
+            np.linalg.norm(p[f"{s}_middle1"] - p[f"{s}_wrist"]))
+    scale = float(np.exp(np.mean([np.log(b / a) for a, b in ratios.values()])))
+    centre_m = (m["r_shoulder"] + m["l_shoulder"]) / 2.0
+    centre_p = (p["r_shoulder"] + p["l_shoulder"]) / 2.0
+
+    def g(x: np.ndarray) -> np.ndarray:  # global similarity: scale about the shoulders' midpoint
+        return scale * (x - centre_m) + centre_p
+
+    maps: dict[str, np.ndarray] = {}
+    for n in ("pelvis", "spine", "chest", "neck", "head"):
+        maps[n] = np.hstack([scale * np.eye(3), (centre_p - scale * centre_m)[:, None]])
+
+    def affine(joint: str, lin: np.ndarray) -> np.ndarray:
+        """x -> p_joint + lin (g(x) - g(m_joint))."""
+        a = lin * scale
+        return np.hstack([a, (p[joint] - a @ m[joint])[:, None]])
+
+    segments = {k: (float(a * scale), float(b)) for k, (a, b) in ratios.items()}
+    for s in ("r", "l"):
+        lateral_m = _unit(m[f"{s}_index1"] - m[f"{s}_pinky1"])
+        lateral_p = _unit(p[f"{s}_index1"] - p[f"{s}_pinky1"])
+        chain = [(f"{s}_shoulder", f"{s}_elbow"), (f"{s}_elbow", f"{s}_wrist")]
+        for f in FINGERS:
+            chain += [(f"{s}_{f}1", f"{s}_{f}2"), (f"{s}_{f}2", f"{s}_{f}3"), (f"{s}_{f}3", "")]
+        for j, c in chain:
+            if c:
+                dm, dp = g(m[c]) - g(m[j]), p[c] - p[j]
+            else:  # distal phalanx: mesh fingertip, continuing the skeleton's middle phalanx
+                parent = skel[j].parent or ""
+                dm = g(cube[_tip(s, j.split("_")[1][:-1])]) - g(m[j])
+                dp = _unit(p[j] - p[parent]) * np.linalg.norm(dm)
+            rot = _rotation_from([(_unit(dm), _unit(dp), 10.0), (lateral_m, lateral_p, 1.0)])
+            axis = _unit(dp)
+            k = np.linalg.norm(dp) / np.linalg.norm(dm)
+            stretch = np.eye(3) + (k - 1.0) * np.outer(axis, axis)
+            maps[j] = affine(j, stretch @ rot)
+        # Palm: the affine map closest to the hand's similarity that also takes the knuckles and
+        # the thumb's base onto the skeleton's (least squares, regularised: the palm is flat).
+        w = f"{s}_wrist"
+        rot = _rotation_from([(_unit(m[f"{s}_middle1"] - m[w]), _unit(p[f"{s}_middle1"] - p[w]), 10.0),
+                              (lateral_m, lateral_p, 1.0)])
+        k0 = segments[f"{s} hand (wrist to middle knuckle)"][1] / segments[
+            f"{s} hand (wrist to middle knuckle)"][0]
+        a0 = k0 * rot
+        src = np.array([scale * (m[f"{s}_{f}1"] - m[w]) for f in FINGERS])
+        dst = np.array([p[f"{s}_{f}1"] - p[w] for f in FINGERS])
+        lam = 1e-3
+        lin = np.linalg.solve(src.T @ src + lam * np.eye(3), src.T @ dst + lam * a0.T).T
+        maps[w] = affine(w, lin)
+    return maps, scale, segments
+
+
+@lru_cache(maxsize=1)
+def load_character() -> CharacterModel:
+    """The conformed character (built once per process from the cached asset extract)."""
+    return build_character(default_skeleton(), load_character_data())
+
+
+def build_character(skel: Skeleton, data: dict[str, Any]) -> CharacterModel:
+    verts = np.asarray(data["vertices"], dtype=float)
+    groups: dict[str, list[list[int]]] = data["groups"]
+
+    def ids(group: str) -> np.ndarray:
+        return np.concatenate([np.arange(a, b + 1) for a, b in groups[group]])
+
+    cube = {g: verts[ids(g)].mean(axis=0) for g in groups if g.startswith("joint-")}
+    maps, scale, segments = _conform_maps(skel, cube)
+
+    # Rig weights -> synthesis joints, top-K per vertex, renormalised.
+    bones: list[str] = data["bones"]
+    col = np.array([skel.index[bone_joint(b)] for b in bones])
+    rows = np.asarray(data["weights"])
+    full = np.zeros((len(verts), len(skel)))
+    np.add.at(full, (rows[:, 0].astype(int), col[rows[:, 1].astype(int)]), rows[:, 2])
+    if full.shape[1] > TOP_K:
+        cut = -np.partition(-full, TOP_K - 1, axis=1)[:, TOP_K - 1:TOP_K]
+        full = np.where(full >= cut, full, 0.0)
+    full /= np.maximum(full.sum(axis=1, keepdims=True), 1e-12)
+
+    # Conform: blend the per-joint affine maps with the weights (LBS from mesh to skeleton rest).
+    a = np.stack([maps[n] for n in skel.names])  # (J, 3, 4)
+    blend = (full @ a.reshape(len(skel), 12)).reshape(-1, 3, 4)
+    conformed = np.einsum("vab,vb->va", blend[:, :, :3], verts) + blend[:, :, 3]
+
+    # Rendered geometry: the body, decimated (see DECIMATE), plus the eyes, teeth and tongue.
+    targets_all = {k.split("/", 1)[1]: np.einsum("vab,vb->va", blend[:, :, :3],
+                                                  np.asarray(data[k], dtype=float))
+                   for k in data if k.startswith("target/")}
+    colours_all = _colours(skel, ids, conformed, full)
+    body_src, body_pos, body_faces = _decimated(conformed, np.asarray(data["faces/body"]), DECIMATE)
+    other = np.concatenate([np.asarray(data[f"faces/{g}"]) for g in
+                            ("helper-l-eye", "helper-r-eye", "helper-upper-teeth",
+                             "helper-lower-teeth", "helper-tongue")])
+    other_src = np.unique(other)
+    remap = np.full(len(verts), -1, dtype=np.int64)
+    remap[other_src] = np.arange(len(other_src)) + len(body_src)
+    src = np.concatenate([body_src, other_src])
+    rest = np.concatenate([body_pos, conformed[other_src]])
+    faces = np.concatenate([body_faces, remap[other]]).astype(np.int32)
+    w = full[src]
+    cubes = {n: (conformed[ids(_landmark(n))], full[ids(_landmark(n))]) for n in skel.names}
+    f32 = np.float32
+    top_i = np.argsort(-w, axis=1)[:, :TOP_K].astype(np.int64)
+    top_w = np.take_along_axis(w, top_i, axis=1)
+    top_w /= top_w.sum(axis=1, keepdims=True)
+    return CharacterModel(
+        rest=rest.astype(f32), normals=_vertex_normals(rest, faces).astype(f32), faces=faces,
+        colours=colours_all[src].astype(f32), joint_index=top_i, joint_weight=top_w.astype(f32),
+        rest_joints=skel.rest_positions(),
+        targets={k: v[src].astype(f32) for k, v in targets_all.items()},
+        cubes=cubes, scale=scale, segments=segments)
+
+
+def _decimated(points: np.ndarray, faces: np.ndarray, reduction: float) -> tuple[
+        np.ndarray, np.ndarray, np.ndarray]:
+    """Quadric edge-collapse decimation of one surface (fast-simplification).
+
+    Returns, per output vertex, the input vertex its attributes (weights, colour, face units)
+    are taken from (the nearest in the rest pose), the output positions and faces."""
+    used = np.unique(faces)
+    remap = np.full(len(points), -1, dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    pts, fcs = points[used], remap[faces]
+    if reduction <= 0.0:
+        return used, pts, fcs
+    import fast_simplification
+    from scipy.spatial import cKDTree
+
+    out_pts, out_faces = fast_simplification.simplify(pts, fcs, target_reduction=reduction)
+    _, nearest = cKDTree(pts).query(out_pts)
+    return used[nearest], np.asarray(out_pts, dtype=float), np.asarray(out_faces, dtype=np.int64)
+
+
+def _vertex_normals(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    n = np.zeros_like(v)
+    for c in range(3):
+        np.add.at(n, f[:, c], fn)
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+
+
+def _colours(skel: Skeleton, ids: Any, x: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """(V, 4) float colours of every vertex: clothing by dominant joint and height, face
+    regions by position relative to the head's landmarks."""
+    names = np.array(skel.names)
+    dominant = names[np.argmax(w, axis=1)]
+    col = np.tile(np.array(SKIN), (len(x), 1))
+    clothed = np.isin(dominant, ["pelvis", "spine", "chest", "r_shoulder", "l_shoulder",
+                                 "r_elbow", "l_elbow"])
+    col[clothed] = SHIRT
+    col[clothed & (x[:, 1] < _BELT)] = TROUSERS
+    # Sleeves end a little above the wrist.
+    for s in ("r", "l"):
+        wrist = skel.rest_positions()[skel.index[f"{s}_wrist"]]
+        col[(dominant == f"{s}_elbow") & (x[:, 1] < wrist[1] + 0.03)] = SKIN
+    col[x[:, 1] < -0.75] = SHOES
+    head = x[ids("joint-head")].mean(axis=0)
+    eye_r, eye_l = (x[ids(f"joint-{s}-eye")].mean(axis=0) for s in ("r", "l"))
+    eyes_mid = (eye_r + eye_l) / 2.0
+    head_rel = x - head
+    on_head = dominant == "head"
+    # Hair: a cap above the brow line, tilting down toward the nape.
+    brow = eyes_mid[1] - head[1] + 0.045
+    front = eyes_mid[2] - head[2]
+    depth = np.clip((front - head_rel[:, 2]) / max(front, 1e-6), 0.0, 2.0)  # 0 at the eyes' plane
+    col[on_head & (head_rel[:, 1] > brow - 0.11 * depth)] = HAIR
+    for g, c in (("helper-upper-teeth", TEETH), ("helper-lower-teeth", TEETH),
+                 ("helper-tongue", TONGUE)):
+        col[ids(g)] = c
+    for s in ("l", "r"):
+        e = ids(f"helper-{s}-eye")
+        centre = x[e].mean(axis=0)
+        d = x[e] - centre
+        d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
+        col[e] = np.where((d[:, 2] > 0.80)[:, None], IRIS, EYE_WHITE)
+    return col
+
+
+def character_digest() -> str:
+    """Version of the character for cache keys and manifests: code version + asset version."""
+    return f"{CHARACTER_VERSION}:{ASSET_VERSION}"
