@@ -109,8 +109,9 @@ class CharacterModel:
     ``rest`` (V, 3) are the vertices of the rendered mesh (eyes, teeth and tongue included),
     ``faces`` (F, 3); ``joint_index``/``joint_weight`` (V, TOP_K) the skinning joints and weights
     (rows sum to 1); ``targets`` maps
-    a face unit to its (V, 3) displacement in the rest pose; ``cubes`` maps a synthesis joint to the
-    (8, 3) rest positions of its joint cube and ``cube_weights`` to their (8, J) weights (tests).
+    a face unit to its (V, 3) displacement in the rest pose; ``cubes`` maps a synthesis joint to its
+    base-mesh joint cube: the conformed centre, its (J,) weights and the 8 conformed corners
+    (the tests skin them to compare with the skeleton's forward kinematics).
     """
 
     rest: np.ndarray
@@ -121,7 +122,7 @@ class CharacterModel:
     joint_weight: np.ndarray
     rest_joints: np.ndarray  # (J, 3) synthesis rest joint positions
     targets: dict[str, np.ndarray]
-    cubes: dict[str, tuple[np.ndarray, np.ndarray]]
+    cubes: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]
     scale: float  # the global mesh scale (mesh metres -> skeleton metres)
     segments: dict[str, tuple[float, float]]  # segment: (mesh length x scale, skeleton length)
 
@@ -180,12 +181,21 @@ def _apply(blend: np.ndarray, x: np.ndarray, translate: bool) -> np.ndarray:
 
 
 # ------------------------------------------------------------------------- conformation
-def _rotation_from(pairs: list[tuple[np.ndarray, np.ndarray, float]]) -> np.ndarray:
-    """The rotation R minimising sum w |R a - b|^2 over weighted direction pairs (Kabsch)."""
-    h = sum(w * np.outer(b, a) for a, b, w in pairs)
-    u, _, vt = np.linalg.svd(h)
-    d = np.sign(np.linalg.det(u @ vt))
-    return np.asarray(u @ np.diag([1.0, 1.0, d]) @ vt)
+def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
+    k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+    return np.asarray(np.eye(3) + np.sin(angle) * k + (1.0 - np.cos(angle)) * (k @ k))
+
+
+def _aligning(a: np.ndarray, b: np.ndarray, a2: np.ndarray, b2: np.ndarray) -> np.ndarray:
+    """The rotation taking unit ``a`` exactly onto unit ``b`` whose twist about ``b`` brings
+    ``a2`` as close as possible to ``b2`` (segment direction exact, roll from a second axis)."""
+    v = np.cross(a, b)
+    s, c = np.linalg.norm(v), float(a @ b)
+    r1 = np.eye(3) if s < 1e-12 else _axis_angle(v / s, float(np.arctan2(s, c)))
+    x, y = r1 @ a2, b2
+    x, y = x - (x @ b) * b, y - (y @ b) * b  # both projected on the plane normal to b
+    twist = float(np.arctan2(np.cross(x, y) @ b, x @ y))
+    return np.asarray(_axis_angle(b, twist) @ r1)
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -220,6 +230,13 @@ def _conform_maps(skel: Skeleton, cube: dict[str, np.ndarray]) -> tuple[
     maps: dict[str, np.ndarray] = {}
     for n in ("pelvis", "spine", "chest", "neck", "head"):
         maps[n] = np.hstack([scale * np.eye(3), (centre_p - scale * centre_m)[:, None]])
+    # The chest carries both shoulders, which the skeleton places slightly asymmetrically (the
+    # engine's values): the smallest (rank-1) correction of the similarity that puts both
+    # shoulders exactly on the skeleton's, so the upper arms start where the IK expects.
+    d = m["l_shoulder"] - m["r_shoulder"]
+    e = (p["l_shoulder"] - p["r_shoulder"]) - scale * d
+    lin = scale * np.eye(3) + np.outer(e, d) / float(d @ d)
+    maps["chest"] = np.hstack([lin, (p["r_shoulder"] - lin @ m["r_shoulder"])[:, None]])
 
     def affine(joint: str, lin: np.ndarray) -> np.ndarray:
         """x -> p_joint + lin (g(x) - g(m_joint))."""
@@ -240,7 +257,7 @@ def _conform_maps(skel: Skeleton, cube: dict[str, np.ndarray]) -> tuple[
                 parent = skel[j].parent or ""
                 dm = g(cube[_tip(s, j.split("_")[1][:-1])]) - g(m[j])
                 dp = _unit(p[j] - p[parent]) * np.linalg.norm(dm)
-            rot = _rotation_from([(_unit(dm), _unit(dp), 10.0), (lateral_m, lateral_p, 1.0)])
+            rot = _aligning(_unit(dm), _unit(dp), lateral_m, lateral_p)
             axis = _unit(dp)
             k = np.linalg.norm(dp) / np.linalg.norm(dm)
             stretch = np.eye(3) + (k - 1.0) * np.outer(axis, axis)
@@ -248,8 +265,8 @@ def _conform_maps(skel: Skeleton, cube: dict[str, np.ndarray]) -> tuple[
         # Palm: the affine map closest to the hand's similarity that also takes the knuckles and
         # the thumb's base onto the skeleton's (least squares, regularised: the palm is flat).
         w = f"{s}_wrist"
-        rot = _rotation_from([(_unit(m[f"{s}_middle1"] - m[w]), _unit(p[f"{s}_middle1"] - p[w]), 10.0),
-                              (lateral_m, lateral_p, 1.0)])
+        rot = _aligning(_unit(m[f"{s}_middle1"] - m[w]), _unit(p[f"{s}_middle1"] - p[w]),
+                        lateral_m, lateral_p)
         k0 = segments[f"{s} hand (wrist to middle knuckle)"][1] / segments[
             f"{s} hand (wrist to middle knuckle)"][0]
         a0 = k0 * rot
@@ -309,7 +326,13 @@ def build_character(skel: Skeleton, data: dict[str, Any]) -> CharacterModel:
     rest = np.concatenate([body_pos, conformed[other_src]])
     faces = np.concatenate([body_faces, remap[other]]).astype(np.int32)
     w = full[src]
-    cubes = {n: (conformed[ids(_landmark(n))], full[ids(_landmark(n))]) for n in skel.names}
+    cubes = {}
+    for n in skel.names:  # joint cube centres, conformed with their corners' mean weights
+        c_ids = ids(_landmark(n))
+        wbar = full[c_ids].mean(axis=0)
+        m = (wbar @ a.reshape(len(skel), 12)).reshape(3, 4)
+        centre = m[:, :3] @ verts[c_ids].mean(axis=0) + m[:, 3]
+        cubes[n] = (centre, wbar, conformed[c_ids])
     f32 = np.float32
     top_i = np.argsort(-w, axis=1)[:, :TOP_K].astype(np.int64)
     top_w = np.take_along_axis(w, top_i, axis=1)
@@ -387,6 +410,19 @@ def _colours(skel: Skeleton, ids: Any, x: np.ndarray, w: np.ndarray) -> np.ndarr
     return col
 
 
+@lru_cache(maxsize=1)
 def character_digest() -> str:
-    """Version of the character for cache keys and manifests: code version + asset version."""
-    return f"{CHARACTER_VERSION}:{ASSET_VERSION}"
+    """Version of the character for cache keys and manifests: code and asset versions plus a hash
+    of the built model, so a change in conformation, colours or decimation (a different
+    fast-simplification, say) re-renders even if nobody bumps CHARACTER_VERSION."""
+    import hashlib
+
+    m = load_character()
+    h = hashlib.sha256(f"{CHARACTER_VERSION}|{ASSET_VERSION}".encode())
+    for a in (m.rest, m.colours, m.joint_weight):
+        h.update(np.round(np.asarray(a, dtype=float), 6).astype("<f8").tobytes())
+    for a in (m.faces, m.joint_index):
+        h.update(np.asarray(a, dtype="<i8").tobytes())
+    for k in sorted(m.targets):
+        h.update(k.encode() + np.round(m.targets[k].astype(float), 6).astype("<f8").tobytes())
+    return f"{CHARACTER_VERSION}:{ASSET_VERSION}:{h.hexdigest()[:16]}"

@@ -1,0 +1,252 @@
+"""The skinned character: assets, retargeting to the synthesis skeleton, pixels, cache and manifest.
+
+The skinning is checked against the synthesis skeleton's own forward kinematics
+(``Animation.global_positions``), which the mesh never sees: each joint cube of the base mesh
+(MakeHuman's marker for where a rig joint sits) is skinned with the mesh's own weights and must
+land on the synthesis joint on every frame of shipped examples.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from stimuli_testlib import (  # type: ignore[import-not-found]
+    TINY,
+    arm_synth,
+    pose_animation,
+    write_design,
+)
+
+import synthesis
+from stimuli import assets
+from stimuli.cache import clip_key
+from stimuli.character import bone_joint, character_digest, load_character
+from stimuli.render import (
+    Camera,
+    RenderSettings,
+    frame_camera,
+    framing_for,
+    render_identity,
+    render_still,
+)
+from synthesis.profiles import load_profile
+from synthesis.skeleton import default_skeleton
+
+SKEL = default_skeleton()
+LIMBS = [n for n in SKEL.names if n not in ("pelvis", "spine", "chest", "neck", "head")]
+# Joints on the palm (the knuckles and the thumb's base): the palm is one affine segment, fitted
+# to these five landmarks in least squares, so they are within a few mm, not exact.
+PALM = {n for n in LIMBS if n.endswith("1") and "_" in n}
+
+
+def tolerance(name: str) -> float:
+    return 0.006 if name in PALM else 1e-5
+S = RenderSettings(width=160, height=120, avatar="character")
+FRAMING = framing_for(load_profile("refined"))
+REPO = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def model():  # noqa: ANN201 - CharacterModel
+    return load_character()
+
+
+def _examples() -> list[synthesis.Animation]:
+    """Frames of shipped examples: two smoke-design gestures and an example utterance."""
+    anims = [synthesis.synthesize_gesture(g, expressivity={"spc": 1.0, "pwr": 1.0},
+                                          profile="refined") for g in ("beat_down", "size_small")]
+    anims.append(synthesis.synthesize_utterance(REPO / "examples/utterances/greeting.xml",
+                                                profile="refined"))
+    return anims
+
+
+# --------------------------------------------------------------------------------- assets
+def test_assets_are_the_pinned_cc0_wheel_and_its_licences_travel_with_them() -> None:
+    data = assets.load_character_data()
+    assert str(data["asset_version"]) == assets.ASSET_VERSION
+    licence = str(data["licence"])
+    assert "CC0 1.0 Universal" in licence and "Apache License" in licence
+    assert data["vertices"].shape == (19158, 3)
+    assert {"jawOpen", "eyeBlinkLeft", "eyeBlinkRight"} <= {
+        k.split("/", 1)[1] for k in data if k.startswith("target/")}
+
+
+def test_a_wheel_with_the_wrong_checksum_is_refused(tmp_path: Path,
+                                                    monkeypatch: pytest.MonkeyPatch) -> None:
+    bad = tmp_path / "anny.whl"
+    bad.write_bytes(b"not the wheel")
+    monkeypatch.setenv("GESTURELAB_ASSETS", str(tmp_path / "cache"))
+    monkeypatch.setenv("GESTURELAB_ANNY_WHEEL", str(bad))
+    with pytest.raises(assets.AssetError, match="sha256"):
+        assets.character_data_path()
+
+
+def test_offline_gives_a_clear_error(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("GESTURELAB_ASSETS", str(tmp_path / "cache"))
+    monkeypatch.delenv("GESTURELAB_ANNY_WHEEL", raising=False)
+
+    def no_network(cmd: list[str], **kw: object) -> subprocess.CompletedProcess[str]:
+        assert "--no-deps" in cmd and f"anny=={assets.ANNY_VERSION}" in cmd
+        return subprocess.CompletedProcess(cmd, 1, "", "ERROR: No matching distribution found")
+
+    monkeypatch.setattr(subprocess, "run", no_network)
+    with pytest.raises(assets.AssetError, match="Offline.*GESTURELAB_ANNY_WHEEL"):
+        assets.character_data_path()
+
+
+# ------------------------------------------------------------------------- retargeting
+def test_every_rig_bone_maps_to_a_synthesis_joint_and_arms_map_side_for_side() -> None:
+    bones = assets.load_character_data()["bones"]
+    for b in bones:
+        j = bone_joint(b)
+        assert j in SKEL.index, b
+        if b.endswith(".R") and ("arm" in b or "finger" in b or b.startswith("wrist")):
+            assert j.startswith("r_"), b
+        if b.endswith(".L") and ("arm" in b or "finger" in b or b.startswith("wrist")):
+            assert j.startswith("l_"), b
+    assert bone_joint("finger1-1.R") == "r_thumb1" and bone_joint("finger5-3.L") == "l_pinky3"
+    assert bone_joint("lowerarm02.L") == "l_elbow" and bone_joint("jaw") == "head"
+
+
+def _cube_point(model, name: str) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001
+    centre, w, _ = model.cubes[name]
+    return centre[None], w[None]
+
+
+def test_rest_pose_joint_cubes_sit_on_the_synthesis_rest_joints(model) -> None:  # noqa: ANN001
+    rest = SKEL.rest_positions()
+    for name in LIMBS:
+        centre, _, corners = model.cubes[name]
+        assert np.linalg.norm(centre - rest[SKEL.index[name]]) < tolerance(name), name
+        # the corners are blended with their own weights: their centroid strays a little
+        assert np.linalg.norm(corners.mean(axis=0) - rest[SKEL.index[name]]) < 0.015, name
+
+
+def test_skinned_joints_follow_the_synthesis_forward_kinematics(model) -> None:  # noqa: ANN001
+    worst = {n: 0.0 for n in LIMBS}
+    frames = 0
+    for anim in _examples():
+        pos, rot = anim.global_positions, anim.global_rotations
+        for t in range(0, anim.n_frames, 3):
+            frames += 1
+            for name in LIMBS:
+                c, w = _cube_point(model, name)
+                got = model.skin_points(pos[t], rot[t], c, w)[0]
+                err = float(np.linalg.norm(got - pos[t, SKEL.index[name]]))
+                worst[name] = max(worst[name], err)
+    assert frames > 30
+    for name, err in worst.items():
+        assert err < max(tolerance(name), 1e-4), f"{name}: {err * 1000:.2f} mm"
+
+
+def test_the_head_and_trunk_move_rigidly_with_their_joints(model) -> None:  # noqa: ANN001
+    anim = _examples()[0]
+    rest = SKEL.rest_positions()
+    for name, cube in (("head", "head"), ("chest", "chest")):
+        c, w = _cube_point(model, cube)
+        j = SKEL.index[name]
+        for t in (0, anim.n_frames // 2, anim.n_frames - 1):
+            p, r = anim.global_positions[t], anim.global_rotations[t]
+            want = p[j] + r[j] @ (c[0] - rest[j])
+            assert np.linalg.norm(model.skin_points(p, r, c, w)[0] - want) < 0.02
+
+
+def test_segment_lengths_of_the_mesh_and_the_skeleton_are_reported(model) -> None:  # noqa: ANN001
+    # The skeleton's (GRETA engine) lengths are kept; the mesh is stretched to them. The scale
+    # and the stretches stay humanlike (docs/character.md).
+    assert 1.05 < model.scale < 1.25
+    for seg, (mesh, skel) in model.segments.items():
+        assert 0.75 < skel / mesh < 1.25, seg
+
+
+# ----------------------------------------------------------------------------- pixels
+def _foreground(img: np.ndarray) -> np.ndarray:
+    bg = np.array(S.background[:3]) * 255
+    return np.abs(img.astype(float) - bg).sum(axis=2) > 30
+
+
+@pytest.mark.render
+def test_the_character_stands_where_the_camera_expects_it() -> None:
+    cam = frame_camera(S, FRAMING)
+    anim = pose_animation()
+    img = render_still(anim, S, cam)
+    mask = _foreground(img)
+    assert not mask[:3, :3].any() and not mask[:3, -3:].any()
+    cols = np.nonzero(mask.any(axis=0))[0]
+    assert abs((cols.min() + cols.max()) / 2 - S.width / 2) < 3
+    pos = anim.global_positions[0]
+    for name in ("head", "chest", "r_wrist", "l_wrist", "r_elbow"):
+        x, y = cam.project(pos[SKEL.index[name]], S.width, S.height)[0]
+        assert mask[int(y), int(x)], name
+    # The head's crown is inside the frame.
+    rows = np.nonzero(mask.any(axis=1))[0]
+    assert rows.min() > 0
+
+
+def _face_camera() -> Camera:
+    head = SKEL.rest_positions()[SKEL.index["head"]]
+    return Camera(yfov=np.radians(20.0), aspect=1.0, centre=(0.0, float(head[1]) + 0.09),
+                  distance=0.9, box=((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)))
+
+
+@pytest.mark.render
+def test_the_face_has_eyes_and_a_mouth_that_opens() -> None:
+    from stimuli.render import CharacterScene
+
+    s = RenderSettings(width=96, height=96, avatar="character")
+    scene = CharacterScene(s, _face_camera())
+    anim = pose_animation(1)
+    pos, rot = anim.global_positions[0], anim.global_rotations[0]
+    scene.pose(pos, rot)
+    closed = scene.render().astype(float).mean(axis=2)
+    scene.pose(pos, rot, {"jawOpen": 1.0})
+    opened = scene.render().astype(float).mean(axis=2)
+    scene.pose(pos, rot, {"eyeBlinkLeft": 1.0, "eyeBlinkRight": 1.0})
+    blink = scene.render().astype(float).mean(axis=2)
+    changed = np.abs(opened - closed) > 25
+    rows, cols = np.nonzero(changed)
+    assert len(rows) > 10  # the jaw moved
+    assert abs(cols.mean() - 48) < 6 and rows.mean() > 48  # centred, below the eyes' line
+    assert (opened[changed] < closed[changed]).mean() > 0.5  # the open mouth is darker inside
+    eyes = np.abs(blink - closed) > 25
+    er, ec = np.nonzero(eyes)
+    assert len(er) > 4 and er.mean() < rows.mean()  # the eyelids close above the mouth
+    assert (ec < 48).any() and (ec > 48).any()  # both eyes
+
+
+# ------------------------------------------------------------------ cache key, manifest
+def test_cache_key_and_identity_follow_the_avatar_and_its_assets() -> None:
+    anim = pose_animation()
+    mann = RenderSettings(width=160, height=120)
+    cam = frame_camera(mann, FRAMING)
+    assert "avatar" not in json.loads(mann.key())  # mannequin keys as before the setting
+    assert clip_key(anim, S, cam) != clip_key(anim, mann, cam)
+    ident = render_identity("character")["avatar"]
+    assert ident == character_digest() and assets.ASSET_VERSION in ident
+    assert render_identity("mannequin") == render_identity()
+    with pytest.raises(ValueError, match="avatar"):
+        RenderSettings(avatar="robot")
+
+
+@pytest.mark.render
+def test_a_character_design_records_the_avatar_in_the_manifest(tmp_path: Path) -> None:
+    from stimuli.build import build_stimuli
+    from stimuli.design import DesignError, load_design
+
+    body = 'avatar = "character"\n' + TINY.format(gesture="beat_down")
+    design = write_design(tmp_path / "char.toml", body)
+    assert load_design(design).render.avatar == "character"
+    rep = build_stimuli(design, tmp_path / "out", workers=1, progress=False,
+                        cache_dir=tmp_path / "cache", synthesizer=arm_synth)
+    man = json.loads(rep.manifest_path.read_text())
+    assert man["avatar"]["name"] == "character"
+    assert man["avatar"]["assets"] == assets.ASSET_VERSION
+    assert man["avatar"]["version"] == character_digest()
+    assert all(c["render"]["settings"]["avatar"] == "character" for c in man["clips"])
+    bad = write_design(tmp_path / "bad.toml", 'avatar = "robot"\n' + TINY.format(gesture="x"))
+    with pytest.raises(DesignError, match=r"bad.toml:1: avatar must be one of"):
+        load_design(bad)
