@@ -1,12 +1,15 @@
 """Stimulus pipeline benchmark (not a test): prints figures and ratios measured in this one run.
 
+0. the avatars: frames/s of the whole pipeline with the mannequin and with the character, and of
+   pyrender alone drawing the character's mesh, at one size, interleaved in one run, with the
+   load average (target: character pipeline >= 3x the mannequin's);
 1. frames/s of the whole pipeline on one process (synthesis + posing + render + H.264 encode)
    against pyrender alone rendering the same scene in a loop (target ratio >= 0.9);
 2. speed-up of the same render jobs from 1 to 2 worker processes;
 3. time to build the smoke set from scratch (fresh cache) and, with --paper, paper-study1;
 4. time of a rebuild with nothing changed (cache only).
 
-Usage: PYOPENGL_PLATFORM=egl .venv/bin/python bench/render.py [--paper] [--size 320x240]
+Usage: PYOPENGL_PLATFORM=egl .venv/bin/python bench/render.py [--paper] [--size 320x240] [--avatars-only]
 """
 
 from __future__ import annotations
@@ -77,6 +80,52 @@ def pipeline_vs_pyrender(settings: RenderSettings, gesture: str, reps: int) -> N
     print(f"    ratio pipeline / pyrender alone: {fp / fa:.3f}  (target >= 0.9)")
 
 
+def avatar_comparison(w: int, h: int, gesture: str, reps: int) -> None:
+    """Mannequin pipeline vs character pipeline vs pyrender alone on the character's mesh."""
+    from synthesis import synthesize_gesture
+
+    settings = {a: RenderSettings(width=w, height=h, avatar=a) for a in ("mannequin", "character")}
+    scenes = {}
+    for a, s in settings.items():  # warm up: GL context, shaders, meshes, the character's build
+        anim = synthesize_gesture(gesture, fps=s.fps)
+        scenes[a] = scene_for(s, camera_of(s))
+        scenes[a].pose(anim.global_positions[0], anim.global_rotations[0])
+        scenes[a].render()
+    tmp = Path(tempfile.mkdtemp(prefix="bench-avatars-"))
+    load0 = os.getloadavg()
+    renderer = get_renderer(w, h)
+    frames = dict.fromkeys(settings, 0)
+    secs = dict.fromkeys([*settings, "pyrender alone (character mesh)"], 0.0)
+    alone_frames = 0
+    for i in range(reps):  # interleaved, so that all three see the same background load
+        spc = (i % 3 - 1) * 0.5
+        for a, s in settings.items():
+            t0 = time.perf_counter()
+            anim = synthesize_gesture(gesture, expressivity={"spc": spc}, fps=s.fps)
+            n = encode_mp4(render_frames(anim, s, camera_of(s)), tmp / f"{a}{i}.mp4", s.fps,
+                           w, h, s.crf)
+            secs[a] += time.perf_counter() - t0
+            frames[a] += n
+        t0 = time.perf_counter()
+        for _ in range(n):
+            renderer.render(scenes["character"].scene)
+        secs["pyrender alone (character mesh)"] += time.perf_counter() - t0
+        alone_frames += n
+    shutil.rmtree(tmp, ignore_errors=True)
+    load1 = os.getloadavg()
+    model = scenes["character"].model  # type: ignore[union-attr]
+    fps_m = frames["mannequin"] / secs["mannequin"]
+    fps_c = frames["character"] / secs["character"]
+    fps_a = alone_frames / secs["pyrender alone (character mesh)"]
+    print(f"[0] avatars at {w}x{h}, {reps} clips of {gesture} each, interleaved; load average "
+          f"{load0[0]:.2f} before, {load1[0]:.2f} after (1 min), {os.cpu_count()} cores")
+    print(f"    character mesh: {model.n_vertices} vertices, {len(model.faces)} triangles")
+    print(f"    mannequin pipeline (synth+pose+render+encode): {fps_m:7.1f} frames/s")
+    print(f"    character pipeline (synth+skin+render+encode): {fps_c:7.1f} frames/s")
+    print(f"    pyrender alone drawing the character's mesh:   {fps_a:7.1f} frames/s")
+    print(f"    character / mannequin: {fps_c / fps_m:.2f}x  (target >= 3)")
+
+
 def worker_speedup(settings: RenderSettings, gesture: str, n_clips: int) -> None:
     from synthesis import synthesize_gesture
 
@@ -132,10 +181,14 @@ def main() -> None:
     ap.add_argument("--reps", type=int, default=6)
     ap.add_argument("--paper", action="store_true", help="also build paper-study1 from scratch")
     ap.add_argument("--no-smoke", action="store_true")
+    ap.add_argument("--avatars-only", action="store_true", help="only [0], the avatar comparison")
     args = ap.parse_args()
     w, h = (int(x) for x in args.size.split("x"))
     settings = RenderSettings(width=w, height=h)
     print(f"cores: {os.cpu_count()}, PYOPENGL_PLATFORM={os.environ['PYOPENGL_PLATFORM']}")
+    avatar_comparison(w, h, args.gesture, args.reps)
+    if args.avatars_only:
+        return
     pipeline_vs_pyrender(settings, args.gesture, args.reps)
     worker_speedup(settings, args.gesture, 8)
     if not args.no_smoke:

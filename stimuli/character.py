@@ -36,7 +36,9 @@ TOP_K = 4  # joints per vertex; the 5th-largest rig weight is below 2 % on this 
 # Fraction of the body's triangles removed by quadric decimation: at stimulus sizes the full
 # 27 k triangles are mostly sub-pixel (the head alone has 9.5 k), and llvmpipe's cost is per
 # triangle; docs/character.md has the measurements behind the value.
-DECIMATE = 0.6
+DECIMATE = 0.75
+CLEARANCE_X = 0.145  # m: half-width the trunk and legs keep below the armpits (see _slimmed)
+SLIM_ABOVE = 0.30  # m above the root: the narrowing stops here, below the armpits
 
 # Linear RGBA vertex colours per region.
 SKIN = (0.80, 0.60, 0.48, 1.0)
@@ -309,6 +311,8 @@ def build_character(skel: Skeleton, data: dict[str, Any]) -> CharacterModel:
     a = np.stack([maps[n] for n in skel.names])  # (J, 3, 4)
     blend = (full @ a.reshape(len(skel), 12)).reshape(-1, 3, 4)
     conformed = np.einsum("vab,vb->va", blend[:, :, :3], verts) + blend[:, :, 3]
+    trunk = np.isin(np.argmax(full, axis=1), [skel.index[n] for n in ("pelvis", "spine", "chest")])
+    conformed = _slimmed(conformed, trunk)
 
     # Rendered geometry: the body, decimated (see DECIMATE), plus the eyes, teeth and tongue.
     targets_all = {k.split("/", 1)[1]: np.einsum("vab,vb->va", blend[:, :, :3],
@@ -343,6 +347,25 @@ def build_character(skel: Skeleton, data: dict[str, Any]) -> CharacterModel:
         rest_joints=skel.rest_positions(),
         targets={k: v[src].astype(f32) for k, v in targets_all.items()},
         cubes=cubes, scale=scale, segments=segments)
+
+
+def _slimmed(x: np.ndarray, trunk: np.ndarray) -> np.ndarray:
+    """The trunk and legs narrowed (x only) below the armpits, to CLEARANCE_X.
+
+    Why: the skeleton's rest pose (the GRETA engine's) hangs the arms straight down from
+    shoulders 0.39 m apart, and the base mesh's hips (0.44 m wide at this scale) would swallow
+    the forearms and hands. The narrowing is a function of height alone, smoothed, so the
+    surface stays smooth and the arms never change."""
+    y = x[:, 1]
+    bins = np.arange(-1.0, 0.50, 0.02)
+    width = np.array([np.abs(x[trunk & (np.abs(y - b) < 0.02), 0]).max(initial=0.0)
+                      for b in bins])
+    f = np.where(bins < SLIM_ABOVE, np.minimum(1.0, CLEARANCE_X / np.maximum(width, 1e-6)), 1.0)
+    k = 5
+    f = np.convolve(np.pad(f, k // 2, mode="edge"), np.ones(k) / k, mode="valid")
+    out = x.copy()
+    out[trunk, 0] *= np.interp(y[trunk], bins, f)
+    return out
 
 
 def _decimated(points: np.ndarray, faces: np.ndarray, reduction: float) -> tuple[
