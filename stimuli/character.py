@@ -433,6 +433,75 @@ def _colours(skel: Skeleton, ids: Any, x: np.ndarray, w: np.ndarray) -> np.ndarr
     return col
 
 
+# --------------------------------------------------------------------------- the fist's thumb
+THUMB_TIP = 0.025  # m beyond the thumb's last joint (the skeleton ends at the IP joint)
+THUMB_CLEARANCE = 0.016  # m from the fisted fingers' middle phalanges to the thumb tip's axis
+
+
+@lru_cache(maxsize=4)
+def _thumb_fix(side: str) -> tuple[np.ndarray, float]:
+    """Axis (wrist frame) and angle of the rotation at the thumb's base that lays the fisted
+    thumb across the index and middle fingers.
+
+    Why here and not in synthesis/hands.py: the synthesis fist curls the thumb about its flexion
+    axis only, which leaves its tip pointing away from the palm, and changing it would change
+    every mannequin clip. The character corrects the pose it shows, in proportion to how closed
+    both the fingers and the thumb are (so a thumbs-up keeps its straight thumb)."""
+    from synthesis.animation import Animation
+    from synthesis.hands import FIST, finger_rotations
+
+    skel = default_skeleton()
+    s = side[0]
+    rot = np.broadcast_to(np.eye(3), (1, len(skel), 3, 3)).copy()
+    idx = [skel.index[n] for n in skel.finger_joint_names(side)]
+    rot[0, idx] = finger_rotations(FIST, side)
+    a = Animation(rotations=rot, root_positions=np.zeros((1, 3)))
+    p, r = a.global_positions[0], a.global_rotations[0]
+    w = p[skel.index[f"{s}_wrist"]]
+    j3 = skel.index[f"{s}_thumb3"]
+    tip = p[j3] + THUMB_TIP * _unit(r[j3] @ np.array(skel[f"{s}_thumb3"].offset))
+    base = p[skel.index[f"{s}_thumb1"]]
+    # Target: over the middle phalanges of index and middle, on the palm side of the fist.
+    mids = [(p[skel.index[f"{s}_{f}2"]] + p[skel.index[f"{s}_{f}3"]]) / 2 for f in ("index", "middle")]
+    centre = (mids[0] + mids[1]) / 2
+    palm_side = _unit(centre - (p[skel.index[f"{s}_index1"]] + p[skel.index[f"{s}_middle1"]]) / 2)
+    target = centre + THUMB_CLEARANCE * palm_side
+    u0, u1 = _unit(tip - base), _unit(target - base)
+    axis = np.cross(u0, u1)
+    angle = float(np.arctan2(np.linalg.norm(axis), u0 @ u1))
+    del w
+    return _unit(axis), angle
+
+
+def retargeted_frames(anim: Any) -> tuple[np.ndarray, np.ndarray]:
+    """(N, J, 3) positions and (N, J, 3, 3) rotations the character is posed with: the
+    animation's own frames, except the thumbs of closing hands laid across the fingers."""
+    from synthesis.animation import Animation
+
+    skel = anim.skeleton
+    rot = np.array(anim.rotations)
+    changed = False
+    for side in ("right", "left"):
+        names = skel.finger_joint_names(side)
+        fist = np.array([skel[n].fist_flexion for n in names])
+        flex = anim.finger_flexion(side)
+        fingers = np.clip((flex[:, 3:] / fist[3:]).mean(axis=1), 0.0, 1.0)
+        thumb = np.clip((flex[:, :3] / fist[:3]).mean(axis=1), 0.0, 1.0)
+        weight = fingers * thumb
+        if not (weight > 1e-6).any():
+            continue
+        axis, angle = _thumb_fix(side)
+        j = skel.index[names[0]]
+        fix = np.stack([_axis_angle(axis, float(angle * c)) for c in weight])
+        rot[:, j] = fix @ rot[:, j]  # thumb1's parent is the wrist: a turn in the wrist's frame
+        changed = True
+    if not changed:
+        return anim.global_positions, anim.global_rotations
+    fixed = Animation(rotations=rot, root_positions=anim.root_positions, fps=anim.fps,
+                      skeleton=skel)
+    return fixed.global_positions, fixed.global_rotations
+
+
 @lru_cache(maxsize=1)
 def character_digest() -> str:
     """Version of the character for cache keys and manifests: code and asset versions plus a hash
@@ -442,6 +511,9 @@ def character_digest() -> str:
 
     m = load_character()
     h = hashlib.sha256(f"{CHARACTER_VERSION}|{ASSET_VERSION}".encode())
+    for side in ("right", "left"):
+        axis, angle = _thumb_fix(side)
+        h.update(np.round(np.append(axis, angle), 9).astype("<f8").tobytes())
     for a in (m.rest, m.colours, m.joint_weight):
         h.update(np.round(np.asarray(a, dtype=float), 6).astype("<f8").tobytes())
     for a in (m.faces, m.joint_index):

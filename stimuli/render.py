@@ -381,10 +381,20 @@ def scene_for(settings: RenderSettings, camera: Camera) -> AvatarScene | Charact
     return _SCENES[key]
 
 
+def posed_frames(anim: Animation, avatar: str) -> tuple[np.ndarray, np.ndarray]:
+    """The joint frames an avatar is posed with: the animation's own for the mannequin; for the
+    character, with its retargeting corrections (stimuli.character.retargeted_frames)."""
+    if avatar == "character":
+        from .character import retargeted_frames
+
+        return retargeted_frames(anim)
+    return anim.global_positions, anim.global_rotations
+
+
 def render_frames(anim: Animation, settings: RenderSettings, camera: Camera) -> Iterator[np.ndarray]:
     """Yield one RGB frame per animation frame."""
     scene = scene_for(settings, camera)
-    pos, rot = anim.global_positions, anim.global_rotations
+    pos, rot = posed_frames(anim, settings.avatar)
     for t in range(anim.n_frames):
         scene.pose(pos[t], rot[t])
         yield scene.render()
@@ -393,7 +403,8 @@ def render_frames(anim: Animation, settings: RenderSettings, camera: Camera) -> 
 def render_still(anim: Animation, settings: RenderSettings, camera: Camera,
                  frame: int = 0) -> np.ndarray:
     scene = scene_for(settings, camera)
-    scene.pose(anim.global_positions[frame], anim.global_rotations[frame])
+    pos, rot = posed_frames(anim, settings.avatar)
+    scene.pose(pos[frame], rot[frame])
     return scene.render()
 
 

@@ -250,3 +250,56 @@ def test_a_character_design_records_the_avatar_in_the_manifest(tmp_path: Path) -
     bad = write_design(tmp_path / "bad.toml", 'avatar = "robot"\n' + TINY.format(gesture="x"))
     with pytest.raises(DesignError, match=r"bad.toml:1: avatar must be one of"):
         load_design(bad)
+
+
+# --------------------------------------------------------------------------------- fist
+def _fist_facing_camera() -> synthesis.Animation:
+    """The right hand fisted, the body turned so that the palm faces the camera (+z)."""
+    c, s = np.cos(-np.pi / 2), np.sin(-np.pi / 2)
+    turn = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+    return pose_animation(1, {"pelvis": turn}, fist="right")
+
+
+def test_the_fisted_thumb_lies_across_the_fingers_and_nothing_else_moves() -> None:
+    from stimuli.character import THUMB_TIP, retargeted_frames
+
+    anim = _fist_facing_camera()
+    pos, rot = retargeted_frames(anim)
+    thumbs = {SKEL.index[n] for n in SKEL.names if "thumb" in n}
+    others = [i for i in range(len(SKEL)) if i not in thumbs]
+    assert np.allclose(pos[:, others], anim.global_positions[:, others])
+    assert np.allclose(rot[:, others], anim.global_rotations[:, others])
+    j3 = SKEL.index["r_thumb3"]
+    tip = pos[0, j3] + THUMB_TIP * rot[0, j3] @ np.array(SKEL["r_thumb3"].offset) / np.linalg.norm(
+        SKEL["r_thumb3"].offset)
+    mids = np.array([(pos[0, SKEL.index[f"r_{f}2"]] + pos[0, SKEL.index[f"r_{f}3"]]) / 2
+                     for f in ("index", "middle")])
+    assert np.linalg.norm(tip - mids.mean(axis=0)) < 0.03  # on the fingers, not off the fist
+    # An open hand and a thumbs-up keep the synthesis thumb.
+    open_hand = pose_animation(1)
+    assert np.allclose(retargeted_frames(open_hand)[0], open_hand.global_positions)
+
+
+@pytest.mark.render
+def test_the_fisted_thumb_is_inside_the_hands_outline() -> None:
+    from stimuli.character import THUMB_TIP, retargeted_frames
+
+    anim = _fist_facing_camera()
+    pos, rot = retargeted_frames(anim)
+    hand = pos[0, SKEL.index["r_middle1"]]
+    cam = Camera(yfov=np.radians(20.0), aspect=1.0, centre=(float(hand[0]), float(hand[1])),
+                 distance=float(hand[2]) + 0.45, box=((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)))
+    s = RenderSettings(width=96, height=96, avatar="character")
+    img = render_still(anim, s, cam)
+    mask = _foreground(img)
+    j3 = SKEL.index["r_thumb3"]
+    offset = np.array(SKEL["r_thumb3"].offset)
+    tip = pos[0, j3] + THUMB_TIP * 0.6 * rot[0, j3] @ offset / np.linalg.norm(offset)
+    x, y = cam.project(tip, 96, 96)[0]
+    assert mask[int(y), int(x)]
+    # Across the fingers: between the outermost finger joints, not beyond them.
+    knuckles = cam.project(np.array([pos[0, SKEL.index[f"r_{f}{k}"]] for f in
+                                     ("index", "middle", "ring", "pinky") for k in (1, 2, 3)]),
+                           96, 96)
+    lo, hi = knuckles.min(axis=0) - 4, knuckles.max(axis=0) + 4
+    assert lo[0] <= x <= hi[0] and lo[1] <= y <= hi[1]
