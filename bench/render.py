@@ -102,8 +102,9 @@ def avatar_comparison(w: int, h: int, gesture: str, reps: int) -> None:
         for a, s in settings.items():
             t0 = time.perf_counter()
             anim = synthesize_gesture(gesture, expressivity={"spc": spc}, fps=s.fps)
-            n = encode_mp4(render_frames(anim, s, camera_of(s)), tmp / f"{a}{i}.mp4", s.fps,
-                           w, h, s.crf)
+            idle = "bench/0" if a == "character" else None  # with idle life, as a build renders
+            n = encode_mp4(render_frames(anim, s, camera_of(s), idle), tmp / f"{a}{i}.mp4",
+                           s.fps, w, h, s.crf)
             secs[a] += time.perf_counter() - t0
             frames[a] += n
         t0 = time.perf_counter()
@@ -121,7 +122,7 @@ def avatar_comparison(w: int, h: int, gesture: str, reps: int) -> None:
           f"{load0[0]:.2f} before, {load1[0]:.2f} after (1 min), {os.cpu_count()} cores")
     print(f"    character mesh: {model.n_vertices} vertices, {len(model.faces)} triangles")
     print(f"    mannequin pipeline (synth+pose+render+encode): {fps_m:7.1f} frames/s")
-    print(f"    character pipeline (synth+skin+render+encode): {fps_c:7.1f} frames/s")
+    print(f"    character pipeline (synth+idle+skin+render+encode): {fps_c:4.1f} frames/s")
     print(f"    pyrender alone drawing the character's mesh:   {fps_a:7.1f} frames/s")
     print(f"    character / mannequin: {fps_c / fps_m:.2f}x  (target >= 3)")
 

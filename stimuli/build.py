@@ -131,7 +131,7 @@ def poster_frame(anim: Animation, lead_frames: int) -> int:
 # ------------------------------------------------------------------------------- render job
 def render_job(key: str, rotations: np.ndarray, root_positions: np.ndarray, fps: float,
                settings: RenderSettings, camera: Camera, poster: int, cache_root: str,
-               audio_text: Any = None) -> dict[str, Any]:
+               audio_text: Any = None, idle_seed: str | None = None) -> dict[str, Any]:
     """Render and encode one clip into the cache (runs in a worker; arguments are picklable)."""
     from .encode import encode_mp4, probe, write_png
     from .render import render_frames
@@ -149,7 +149,7 @@ def render_job(key: str, rotations: np.ndarray, root_positions: np.ndarray, fps:
     poster_img: list[np.ndarray] = []
 
     def frames() -> Any:
-        for i, f in enumerate(render_frames(anim, settings, camera)):
+        for i, f in enumerate(render_frames(anim, settings, camera, idle_seed)):
             if i == poster:
                 poster_img.append(f)
             yield f
@@ -209,14 +209,16 @@ def build_stimuli(design_path: str | Path, out_dir: str | Path, workers: int | N
     length = {b.id: lead + tail + max(raw[s].n_frames for s in specs if s.base == b.id)
               for b in design.bases if any(s.base == b.id for s in specs)}
     clips: dict[ClipSpec, dict[str, Any]] = {}
-    jobs: list[tuple[ClipSpec, str, Animation, int, Any]] = []
+    jobs: list[tuple[ClipSpec, str, Animation, int, Any, str | None]] = []
     for spec in specs:
         anim = pad(raw[spec], lead, length[spec.base])
         audio_text = _speech_words(raw[spec], lead / fps) if design.speech else None
-        key = clip_key(anim, settings, camera, json.dumps(audio_text) if audio_text else None)
+        idle = idle_seed(design, spec)
+        key = clip_key(anim, settings, camera, json.dumps(audio_text) if audio_text else None,
+                       idle)
         clips[spec] = {"key": key, "anim": anim, "features": clip_features(raw[spec])}
         if cache.lookup(key) is None and all(j[1] != key for j in jobs):  # identical motion once
-            jobs.append((spec, key, anim, poster_frame(anim, lead), audio_text))
+            jobs.append((spec, key, anim, poster_frame(anim, lead), audio_text, idle))
 
     rendered = 0
     log = out / PROGRESS
@@ -231,10 +233,10 @@ def build_stimuli(design_path: str | Path, out_dir: str | Path, workers: int | N
         try:
             while todo or pending:
                 while todo and len(pending) < window:
-                    spec, key, a, poster, audio = todo.pop(0)
+                    spec, key, a, poster, audio, idle = todo.pop(0)
                     fut = ex.submit(render_job, key, np.asarray(a.rotations),
                                     np.asarray(a.root_positions), fps, settings, camera, poster,
-                                    str(cache.root), audio)
+                                    str(cache.root), audio, idle)
                     pending[fut] = spec
                 done, _ = wait(pending, return_when=FIRST_COMPLETED)
                 for fut in done:
@@ -265,6 +267,15 @@ def build_stimuli(design_path: str | Path, out_dir: str | Path, workers: int | N
     return BuildReport(out, mpath, len(specs), len(pairs), rendered, len(specs) - len(jobs),
                        time.perf_counter() - t0, desc, report, report.failed_pairs,
                        design.warnings(), design.reconciled())
+
+
+def idle_seed(design: Design, spec: ClipSpec) -> str | None:
+    """The character's idle-life seed of a clip: the design's seed and the clip's base, so that
+    both clips of every pair blink and breathe identically; None for the mannequin (no idle
+    life, and its cache keys stay as they were)."""
+    if design.render.avatar != "character":
+        return None
+    return f"{design.seed}/{spec.base}"
 
 
 def _speech_words(anim: Animation, offset: float) -> list[list[Any]] | None:

@@ -433,6 +433,57 @@ def _colours(skel: Skeleton, ids: Any, x: np.ndarray, w: np.ndarray) -> np.ndarr
     return col
 
 
+# ------------------------------------------------------------------------------- idle life
+BLINK_S = 0.16  # s from open to closed and open again (a spontaneous blink: 0.1-0.4 s)
+BLINK_GAP_S = (2.0, 6.0)  # s between blinks (spontaneous rate ~10-20 per minute)
+BREATH_S = (3.5, 4.5)  # s per breath (~15 per minute at rest)
+BREATH_RAD = 0.006  # rad of spine extension at the top of a breath (a few mm at the head)
+
+
+@dataclass(frozen=True)
+class Idle:
+    """Per-frame idle life: blink closure (N,) in [0, 1] and spine extension (N,) in rad."""
+
+    blink: np.ndarray
+    breath: np.ndarray
+
+
+def idle_life(n_frames: int, fps: float, seed: str) -> Idle:
+    """Blinks and breathing for one clip, a pure function of ``seed`` and the clip's length.
+
+    Why seeded by the base (the build passes design seed + base id), not the clip: both clips
+    of a pair are padded to one length and share a base, so they blink and breathe identically,
+    and idle life can never be the difference a participant detects."""
+    import hashlib
+
+    rng = np.random.default_rng(int(hashlib.sha256(seed.encode()).hexdigest()[:16], 16))
+    t = np.arange(n_frames) / fps
+    blink = np.zeros(n_frames)
+    start = float(rng.uniform(0.5, BLINK_GAP_S[1]))
+    while n_frames and start < t[-1]:
+        phase = (t - start) / BLINK_S
+        # closing, closed for half the blink (so 25 fps always shows it shut), opening
+        blink = np.maximum(blink, np.clip(2.0 - 4.0 * np.abs(phase - 0.5), 0.0, 1.0) * (
+            (phase >= 0.0) & (phase <= 1.0)))
+        start += BLINK_S + float(rng.uniform(*BLINK_GAP_S))
+    period = float(rng.uniform(*BREATH_S))
+    phase0 = float(rng.uniform(0.0, 2.0 * np.pi))
+    breath = BREATH_RAD * 0.5 * (1.0 - np.cos(2.0 * np.pi * t / period + phase0))
+    return Idle(blink, breath)
+
+
+def with_breathing(anim: Any, idle: Idle) -> Any:
+    """The animation with the spine extended by ``idle.breath`` (chest, arms and head follow)."""
+    from synthesis.animation import Animation
+
+    j = anim.skeleton.index["spine"]
+    rot = np.array(anim.rotations)
+    rot[:, j] = np.stack([_axis_angle(np.array([-1.0, 0.0, 0.0]), float(a)) for a in idle.breath]
+                         ) @ rot[:, j]
+    return Animation(rotations=rot, root_positions=anim.root_positions, fps=anim.fps,
+                     skeleton=anim.skeleton)
+
+
 # --------------------------------------------------------------------------- the fist's thumb
 THUMB_TIP = 0.025  # m beyond the thumb's last joint (the skeleton ends at the IP joint)
 THUMB_CLEARANCE = 0.016  # m from the fisted fingers' middle phalanges to the thumb tip's axis

@@ -391,12 +391,27 @@ def posed_frames(anim: Animation, avatar: str) -> tuple[np.ndarray, np.ndarray]:
     return anim.global_positions, anim.global_rotations
 
 
-def render_frames(anim: Animation, settings: RenderSettings, camera: Camera) -> Iterator[np.ndarray]:
-    """Yield one RGB frame per animation frame."""
+def render_frames(anim: Animation, settings: RenderSettings, camera: Camera,
+                  idle_seed: str | None = None) -> Iterator[np.ndarray]:
+    """Yield one RGB frame per animation frame.
+
+    ``idle_seed`` (character only) adds blinks and breathing, a function of the seed and the
+    clip's length (stimuli.character.idle_life); the build seeds it per base."""
     scene = scene_for(settings, camera)
+    faces: list[dict[str, float] | None] = [None] * anim.n_frames
+    if idle_seed is not None and isinstance(scene, CharacterScene):
+        from .character import idle_life, with_breathing
+
+        idle = idle_life(anim.n_frames, anim.fps, idle_seed)
+        anim = with_breathing(anim, idle)
+        faces = [{"eyeBlinkLeft": float(b), "eyeBlinkRight": float(b)} if b > 0 else None
+                 for b in idle.blink]
     pos, rot = posed_frames(anim, settings.avatar)
     for t in range(anim.n_frames):
-        scene.pose(pos[t], rot[t])
+        if isinstance(scene, CharacterScene):
+            scene.pose(pos[t], rot[t], faces[t])
+        else:
+            scene.pose(pos[t], rot[t])
         yield scene.render()
 
 

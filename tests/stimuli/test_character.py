@@ -303,3 +303,30 @@ def test_the_fisted_thumb_is_inside_the_hands_outline() -> None:
                            96, 96)
     lo, hi = knuckles.min(axis=0) - 4, knuckles.max(axis=0) + 4
     assert lo[0] <= x <= hi[0] and lo[1] <= y <= hi[1]
+
+
+# ---------------------------------------------------------------------------- idle life
+def test_idle_life_is_a_function_of_the_base_seed_and_identical_within_pairs(
+        tmp_path: Path) -> None:
+    from stimuli.build import idle_seed
+    from stimuli.character import idle_life, with_breathing
+    from stimuli.design import load_design
+
+    a, b = idle_life(250, 25.0, "3/g1"), idle_life(250, 25.0, "3/g1")
+    assert np.array_equal(a.blink, b.blink) and np.array_equal(a.breath, b.breath)
+    other = idle_life(250, 25.0, "3/g2")
+    assert not np.array_equal(a.blink, other.blink)
+    # 10 s: a few blinks (spontaneous rate 10-20 a minute), each fully closing once
+    closes = int(((a.blink[1:] >= 0.99) & (a.blink[:-1] < 0.99)).sum())
+    assert 1 <= closes <= 5 and a.blink.max() <= 1.0
+    # breathing moves the head a few millimetres at most
+    anim = pose_animation(250)
+    head = SKEL.index["head"]
+    moved = with_breathing(anim, a).global_positions[:, head] - anim.global_positions[:, head]
+    assert 0.0005 < np.abs(moved).max() < 0.006
+    # every pair's two clips get the same seed; the mannequin none
+    design = write_design(tmp_path / "c.toml", 'avatar = "character"\n' + TINY.format(gesture="beat_down"))
+    d = load_design(design)
+    assert all(idle_seed(d, p.a) == idle_seed(d, p.b) == f"3/{p.base}" for p in d.pairs())
+    mann = load_design(write_design(tmp_path / "m.toml", TINY.format(gesture="beat_down")))
+    assert all(idle_seed(mann, p.a) is None for p in mann.pairs())
