@@ -329,6 +329,11 @@ def build_character(skel: Skeleton, data: dict[str, Any]) -> CharacterModel:
     src = np.concatenate([body_src, other_src])
     rest = np.concatenate([body_pos, conformed[other_src]])
     faces = np.concatenate([body_faces, remap[other]]).astype(np.int32)
+    # Crisp clothing edges: every face takes one colour and vertices on a colour boundary are
+    # split (same position, weights and normal), so no colour bleeds across a decimated face.
+    normals = _vertex_normals(rest, faces)
+    corner, colours, faces = _split_by_colour(faces, colours_all[src])
+    src, rest, normals = src[corner], rest[corner], normals[corner]
     w = full[src]
     cubes = {}
     for n in skel.names:  # joint cube centres, conformed with their corners' mean weights
@@ -342,11 +347,25 @@ def build_character(skel: Skeleton, data: dict[str, Any]) -> CharacterModel:
     top_w = np.take_along_axis(w, top_i, axis=1)
     top_w /= top_w.sum(axis=1, keepdims=True)
     return CharacterModel(
-        rest=rest.astype(f32), normals=_vertex_normals(rest, faces).astype(f32), faces=faces,
-        colours=colours_all[src].astype(f32), joint_index=top_i, joint_weight=top_w.astype(f32),
+        rest=rest.astype(f32), normals=normals.astype(f32), faces=faces,
+        colours=colours.astype(f32), joint_index=top_i, joint_weight=top_w.astype(f32),
         rest_joints=skel.rest_positions(),
         targets={k: v[src].astype(f32) for k, v in targets_all.items()},
         cubes=cubes, scale=scale, segments=segments)
+
+
+def _split_by_colour(faces: np.ndarray, colours: np.ndarray) -> tuple[
+        np.ndarray, np.ndarray, np.ndarray]:
+    """One colour per face (the majority of its corners'), boundary vertices duplicated.
+
+    Returns, per output vertex, the input vertex it copies, the (V', 4) colours and the faces."""
+    palette, cid = np.unique(colours, axis=0, return_inverse=True)
+    cid = cid.ravel()
+    c = cid[faces]  # (F, 3)
+    face_c = np.where(c[:, 1] == c[:, 2], c[:, 1], c[:, 0])  # the majority, else corner 0's
+    pairs = np.stack([faces.ravel(), np.repeat(face_c, 3)], axis=1)
+    uniq, inverse = np.unique(pairs, axis=0, return_inverse=True)
+    return uniq[:, 0], palette[uniq[:, 1]], inverse.reshape(-1, 3).astype(np.int32)
 
 
 def _slimmed(x: np.ndarray, trunk: np.ndarray) -> np.ndarray:
