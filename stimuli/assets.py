@@ -36,7 +36,7 @@ ANNY_VERSION = "0.6.2"
 ANNY_WHEEL = f"anny-{ANNY_VERSION}-py3-none-any.whl"
 ANNY_SHA256 = "bad70bdc2be0dfa9880d60129c3a1339678f08f493184f637dc2825c3e27b8d2"
 # Bump when the extraction below changes what lands in the .npz (it names the cached file).
-EXTRACT_VERSION = 1
+EXTRACT_VERSION = 2
 # The asset identity recorded in manifests and clip cache keys.
 ASSET_VERSION = f"anny-{ANNY_VERSION}+{ANNY_SHA256[:12]}/extract-{EXTRACT_VERSION}"
 
@@ -47,6 +47,8 @@ GROUPS_MEMBER = _MPFB + "mesh_metadata/basemesh_vertex_groups.json"
 WEIGHTS_MEMBER = _MPFB + "rigs/standard/weights.default.json"
 RIG_MEMBER = _MPFB + "rigs/standard/rig.default.json"
 LICENCE_MEMBERS = (_MPFB + "LICENSE.md", f"anny-{ANNY_VERSION}.dist-info/licenses/LICENSE")
+METADATA_MEMBER = f"anny-{ANNY_VERSION}.dist-info/METADATA"  # its "## License" section names
+# the origin and licence of each data folder (mpfb2 and faceunits01: CC0 1.0)
 FACE_UNITS = ("jawOpen", "eyeBlinkLeft", "eyeBlinkRight", "mouthSmileLeft", "mouthSmileRight")
 _FACE_DIR = _DATA + "faceunits01/targets/faceunits/"
 # Geometry groups of base.obj kept for the character (the rest are fitting helpers and joint cubes).
@@ -178,6 +180,11 @@ def extract(wheel: Path) -> dict[str, np.ndarray]:
         weights = json.loads(text(WEIGHTS_MEMBER))["weights"]
         rig = json.loads(text(RIG_MEMBER))
         licence = "\n\n".join(f"==> {m} <==\n{text(m)}" for m in LICENCE_MEMBERS)
+        meta = text(METADATA_MEMBER)
+        section = meta[meta.find("## License"):]
+        nxt = section.find("\n## ", 1)
+        licence = f"==> {METADATA_MEMBER}, License section <==\n" + (
+            section[:nxt] if nxt > 0 else section) + "\n\n" + licence
         out: dict[str, Any] = {"vertices": (verts * OBJ_UNIT).astype(np.float32)}
         for g in MESH_GROUPS:
             out[f"faces/{g}"] = _triangles(polys[g])

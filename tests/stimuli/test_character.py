@@ -70,6 +70,7 @@ def test_assets_are_the_pinned_cc0_wheel_and_its_licences_travel_with_them() -> 
     assert str(data["asset_version"]) == assets.ASSET_VERSION
     licence = str(data["licence"])
     assert "CC0 1.0 Universal" in licence and "Apache License" in licence
+    assert "data/faceunits01" in licence and "data/mpfb2" in licence  # both folders named CC0
     assert data["vertices"].shape == (19158, 3)
     assert {"jawOpen", "eyeBlinkLeft", "eyeBlinkRight"} <= {
         k.split("/", 1)[1] for k in data if k.startswith("target/")}
