@@ -94,10 +94,13 @@ def avatar_comparison(w: int, h: int, gesture: str, reps: int) -> None:
     tmp = Path(tempfile.mkdtemp(prefix="bench-avatars-"))
     load0 = os.getloadavg()
     renderer = get_renderer(w, h)
+    import pyrender
+
+    alone = {"flat": pyrender.RenderFlags.FLAT, "pbr": pyrender.RenderFlags.NONE}
     frames = dict.fromkeys(settings, 0)
-    secs = dict.fromkeys([*settings, "pyrender alone (character mesh)"], 0.0)
+    secs = dict.fromkeys([*settings, *alone], 0.0)
     alone_frames = 0
-    for i in range(reps):  # interleaved, so that all three see the same background load
+    for i in range(reps):  # interleaved, so that all see the same background load
         spc = (i % 3 - 1) * 0.5
         for a, s in settings.items():
             t0 = time.perf_counter()
@@ -107,23 +110,26 @@ def avatar_comparison(w: int, h: int, gesture: str, reps: int) -> None:
                            s.fps, w, h, s.crf)
             secs[a] += time.perf_counter() - t0
             frames[a] += n
-        t0 = time.perf_counter()
-        for _ in range(n):
-            renderer.render(scenes["character"].scene)
-        secs["pyrender alone (character mesh)"] += time.perf_counter() - t0
+        for mode, flags in alone.items():
+            t0 = time.perf_counter()
+            for _ in range(n):
+                renderer.render(scenes["character"].scene, flags=flags)
+            secs[mode] += time.perf_counter() - t0
         alone_frames += n
     shutil.rmtree(tmp, ignore_errors=True)
     load1 = os.getloadavg()
     model = scenes["character"].model  # type: ignore[union-attr]
     fps_m = frames["mannequin"] / secs["mannequin"]
     fps_c = frames["character"] / secs["character"]
-    fps_a = alone_frames / secs["pyrender alone (character mesh)"]
     print(f"[0] avatars at {w}x{h}, {reps} clips of {gesture} each, interleaved; load average "
           f"{load0[0]:.2f} before, {load1[0]:.2f} after (1 min), {os.cpu_count()} cores")
     print(f"    character mesh: {model.n_vertices} vertices, {len(model.faces)} triangles")
-    print(f"    mannequin pipeline (synth+pose+render+encode): {fps_m:7.1f} frames/s")
-    print(f"    character pipeline (synth+idle+skin+render+encode): {fps_c:4.1f} frames/s")
-    print(f"    pyrender alone drawing the character's mesh:   {fps_a:7.1f} frames/s")
+    print(f"    mannequin pipeline (synth+pose+render+encode):       {fps_m:7.1f} frames/s")
+    print(f"    character pipeline (synth+idle+skin+render+encode):  {fps_c:7.1f} frames/s")
+    print(f"    pyrender alone, character mesh as the pipeline draws it (unlit, vertices shaded "
+          f"in numpy): {alone_frames / secs['flat']:7.1f} frames/s")
+    print(f"    pyrender alone, character mesh with pyrender's per-pixel PBR lights:   "
+          f"{alone_frames / secs['pbr']:7.1f} frames/s")
     print(f"    character / mannequin: {fps_c / fps_m:.2f}x  (target >= 3)")
 
 

@@ -256,7 +256,7 @@ class AvatarScene:
         self.settings = settings
         self.camera = camera
         scene = pyrender.Scene(bg_color=np.array(settings.background, dtype=float),
-                               ambient_light=np.array([0.30, 0.30, 0.32], dtype=float))
+                               ambient_light=np.array(AMBIENT, dtype=float))
         self.nodes = []
         idx = []
         for jm in joint_meshes():
@@ -290,18 +290,26 @@ def _add_camera_and_lights(scene: Any, camera: Camera) -> None:
     cam = pyrender.PerspectiveCamera(yfov=camera.yfov, aspectRatio=camera.aspect, znear=0.05,
                                      zfar=20.0)
     scene.add(cam, pose=camera.pose)
-    for direction, intensity in (((-0.4, 0.5, 1.0), 2.4), ((0.6, 0.2, 0.8), 0.9),
-                                 ((0.0, 0.6, -1.0), 0.6)):
+    for direction, intensity in LIGHTS:
         scene.add(pyrender.DirectionalLight(color=np.ones(3), intensity=intensity),
                   pose=_look_along(-np.array(direction, dtype=float)))
 
 
-def _render_scene(scene: Any, settings: RenderSettings) -> np.ndarray:
-    """(H, W, 3) uint8 of ``scene`` with the process's renderer (supersampled if asked)."""
+# (direction toward the light, intensity) of the three directional lights; ambient light
+LIGHTS = (((-0.4, 0.5, 1.0), 2.4), ((0.6, 0.2, 0.8), 0.9), ((0.0, 0.6, -1.0), 0.6))
+AMBIENT = (0.30, 0.30, 0.32)
+
+
+def _render_scene(scene: Any, settings: RenderSettings, flat: bool = False) -> np.ndarray:
+    """(H, W, 3) uint8 of ``scene`` with the process's renderer (supersampled if asked);
+    ``flat``: unlit vertex colours (the character shades its vertices itself)."""
+    import pyrender
+
     k = settings.supersample
+    flags = pyrender.RenderFlags.FLAT if flat else pyrender.RenderFlags.NONE
     with _LOCK:
         r = get_renderer(settings.width * k, settings.height * k)
-        colour, _ = r.render(scene)
+        colour, _ = r.render(scene, flags=flags)
     if k > 1:
         colour = colour.reshape(settings.height, k, settings.width, k, 3).mean(
             axis=(1, 3)).astype(np.uint8)
@@ -309,8 +317,14 @@ def _render_scene(scene: Any, settings: RenderSettings) -> np.ndarray:
 
 
 class CharacterScene:
-    """A pyrender scene holding the character as ONE mesh; ``pose`` re-skins it in numpy and
-    refreshes its vertex buffer in place (no new GL objects per frame)."""
+    """A pyrender scene holding the character as ONE mesh; ``pose`` re-skins and shades it in
+    numpy and overwrites its vertex buffer in place (no new GL objects per frame).
+
+    Why shaded in numpy and drawn unlit: on Mesa's llvmpipe, pyrender's per-pixel PBR shader
+    costs more than everything else in a frame (7.6 k triangles at 320x240: ~12 ms lit vs ~5 ms
+    unlit). The same three lights and ambient, the same Lambert term with pyrender's dielectric
+    factors and its 1/2.2 output gamma, evaluated per vertex (Gouraud): at stimulus sizes a
+    vertex is about a pixel, so it looks the same (docs/character.md)."""
 
     def __init__(self, settings: RenderSettings, camera: Camera) -> None:
         import pyrender
@@ -322,29 +336,44 @@ class CharacterScene:
         self.model = load_character()
         m = self.model
         scene = pyrender.Scene(bg_color=np.array(settings.background, dtype=float),
-                               ambient_light=np.array([0.30, 0.30, 0.32], dtype=float))
+                               ambient_light=np.array(AMBIENT, dtype=float))
         mat = pyrender.MetallicRoughnessMaterial(baseColorFactor=np.ones(4), metallicFactor=0.0,
                                                  roughnessFactor=0.8)
+        self._albedo = np.asarray(m.colours[:, :3], dtype=np.float32)
+        self._alpha = np.asarray(m.colours[:, 3:], dtype=np.float32)
         self.primitive = pyrender.Primitive(positions=m.rest, normals=m.normals,
-                                            color_0=m.colours, indices=m.faces, material=mat)
+                                            color_0=self._shade(m.normals), indices=m.faces,
+                                            material=mat)
         scene.add(pyrender.Mesh(primitives=[self.primitive]), name="character")
         _add_camera_and_lights(scene, camera)
         self.scene = scene
-        self._colours = np.asarray(m.colours, dtype=np.float32)
+
+    def _shade(self, normals: np.ndarray) -> np.ndarray:
+        """(V, 4) lit vertex colours: ambient + Lambert of every light, then gamma 1/2.2."""
+        dirs = np.array([d for d, _ in LIGHTS], dtype=np.float32)
+        dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+        gain = np.array([i for _, i in LIGHTS], dtype=np.float32) * (0.96 * 0.96 / np.pi)
+        lambert = np.clip(normals @ dirs.T, 0.0, 1.0) @ gain  # (V,)
+        lit = self._albedo * (lambert[:, None] + np.array(AMBIENT, dtype=np.float32))
+        rgb = np.power(np.clip(lit, 0.0, 1.0), 1.0 / 2.2)
+        return np.hstack([rgb, self._alpha]).astype(np.float32)
 
     def pose(self, positions: np.ndarray, rotations: np.ndarray,
              face: dict[str, float] | None = None) -> None:
-        """Skin the mesh for one frame ((J, 3) positions, (J, 3, 3) rotations, face units)."""
+        """Skin and shade the mesh for one frame ((J, 3) positions, (J, 3, 3) rotations, face
+        units)."""
         verts, normals = self.model.skin(positions, rotations, face)
+        colours = self._shade(normals)
         p = self.primitive
         # Kept on the primitive too: pyrender re-uploads from these if it drops the buffers.
         p.positions = verts
         p.normals = normals
+        p.color_0 = colours
         if p._vaid is not None and p._buffers:  # already on the GPU: overwrite its vertex buffer
             from OpenGL import GL
 
-            data = np.ascontiguousarray(
-                np.hstack([p.positions, p.normals, self._colours]), dtype=np.float32)
+            data = np.ascontiguousarray(np.hstack([p.positions, p.normals, colours]),
+                                        dtype=np.float32)
             with _LOCK:
                 r = _RENDERER.get("r")
                 if r is not None:
@@ -353,7 +382,7 @@ class CharacterScene:
                 GL.glBufferSubData(GL.GL_ARRAY_BUFFER, 0, data.nbytes, data)
 
     def render(self) -> np.ndarray:
-        return _render_scene(self.scene, self.settings)
+        return _render_scene(self.scene, self.settings, flat=True)
 
 
 def _look_along(direction: np.ndarray) -> np.ndarray:

@@ -331,3 +331,33 @@ def test_idle_life_is_a_function_of_the_base_seed_and_identical_within_pairs(
     assert all(idle_seed(d, p.a) == idle_seed(d, p.b) == f"3/{p.base}" for p in d.pairs())
     mann = load_design(write_design(tmp_path / "m.toml", TINY.format(gesture="beat_down")))
     assert all(idle_seed(mann, p.a) is None for p in mann.pairs())
+
+
+@pytest.mark.render
+def test_vertex_shading_matches_pyrenders_lighting() -> None:
+    """The character is shaded per vertex in numpy and drawn unlit (speed); it must look like
+    pyrender's own lighting of the same mesh."""
+    import pyrender
+
+    from stimuli.render import AMBIENT, CharacterScene, _add_camera_and_lights, _render_scene
+
+    s = RenderSettings(width=160, height=120, avatar="character")
+    cam = frame_camera(s, FRAMING)
+    scene = CharacterScene(s, cam)
+    anim = synthesis.synthesize_gesture("size_small", profile="refined")
+    t = anim.n_frames // 2
+    pos, rot = anim.global_positions[t], anim.global_rotations[t]
+    scene.pose(pos, rot)
+    ours = scene.render().astype(float)
+    v, n = scene.model.skin(pos, rot)
+    lit = pyrender.Scene(bg_color=np.array(s.background), ambient_light=np.array(AMBIENT))
+    mat = pyrender.MetallicRoughnessMaterial(baseColorFactor=np.ones(4), metallicFactor=0.0,
+                                             roughnessFactor=0.8)
+    lit.add(pyrender.Mesh([pyrender.Primitive(positions=v, normals=n,
+                                              color_0=scene.model.colours,
+                                              indices=scene.model.faces, material=mat)]))
+    _add_camera_and_lights(lit, cam)
+    theirs = _render_scene(lit, s).astype(float)
+    mask = _foreground(theirs.astype(np.uint8))
+    assert mask.sum() > 500
+    assert np.abs(ours - theirs)[mask].mean() < 4.0  # of 255
