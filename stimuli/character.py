@@ -33,10 +33,11 @@ from .assets import ASSET_VERSION, load_character_data
 # Bump whenever conformation, colours or the kept geometry change: part of every clip's cache key.
 CHARACTER_VERSION = "character-1"
 TOP_K = 4  # joints per vertex; the 5th-largest rig weight is below 2 % on this mesh
-# Fraction of the body's triangles removed by quadric decimation: at stimulus sizes the full
-# 27 k triangles are mostly sub-pixel (the head alone has 9.5 k), and llvmpipe's cost is per
-# triangle; docs/character.md has the measurements behind the value.
-DECIMATE = 0.75
+# Fraction of the body's triangles removed by quadric decimation: llvmpipe's cost grows with
+# the triangle count, and at stimulus sizes most of the 27 k triangles are sub-pixel (the head
+# alone has 9.5 k). 0.6 keeps 11.6 k; 0.75 was 25 % faster at 320x240 but visibly faceted at
+# 640x480 (the paper study's size). Figures in docs/character.md.
+DECIMATE = 0.6
 CLEARANCE_X = 0.145  # m: half-width the trunk and legs keep below the armpits (see _slimmed)
 SLIM_ABOVE = 0.30  # m above the root: the narrowing stops here, below the armpits
 
