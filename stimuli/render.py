@@ -57,8 +57,9 @@ from .avatar import avatar_digest, joint_meshes, joint_poses  # noqa: E402
 
 HAND_REACH = 0.20  # m from the wrist to the farthest fingertip, with a little slack
 BODY_BOX = ((-0.26, -0.16, -0.20), (0.26, 0.92, 0.16))  # trunk, head, hanging hands at rest
-# The character's head is taller than the mannequin's egg (crown at 0.99 m above the root).
-BODY_BOXES = {"mannequin": BODY_BOX, "character": ((-0.26, -0.16, -0.20), (0.26, 1.00, 0.16))}
+# The character: crown at 0.99 m above the root; frame down to above the knees (-0.41 m), which
+# with the frame's height set by the raised hands keeps the figure >= 3/4 of the frame height.
+BODY_BOXES = {"mannequin": BODY_BOX, "character": ((-0.26, -0.27, -0.20), (0.26, 1.00, 0.16))}
 AVATARS = tuple(BODY_BOXES)
 
 
@@ -198,12 +199,24 @@ def gesture_space_points(framing: Framing) -> np.ndarray:
 
 def frame_camera(settings: RenderSettings, framing: Framing) -> Camera:
     """The one camera for every clip of these settings and framing: fits gesture space + hands +
-    body."""
+    body.
+
+    The mannequin's camera fits the corners of the box around all of them (unchanged: its clips'
+    keys name the camera). The character's fits the points themselves, each wrist position with
+    a hand's reach around it, and the body box: the box's far corners (a raised hand 0.6 m in
+    front and 0.9 m to the side at once) are not reachable, and fitting them left the figure at
+    0.71 of the frame height instead of 3/4 (docs/character.md, "Framing")."""
     wrists = gesture_space_points(framing)
     body = BODY_BOXES[settings.avatar]
     lo = np.minimum(wrists.min(axis=0) - HAND_REACH, body[0])
     hi = np.maximum(wrists.max(axis=0) + HAND_REACH, body[1])
     corners = np.array(np.meshgrid(*zip(lo, hi, strict=True), indexing="ij")).reshape(3, -1).T
+    if settings.avatar != "mannequin":
+        body_corners = np.array(np.meshgrid(*zip(body[0], body[1], strict=True),
+                                            indexing="ij")).reshape(3, -1).T
+        corners = np.vstack([(wrists[:, None, :] + _reach_offsets()[None]).reshape(-1, 3),
+                             body_corners])
+        lo, hi = corners.min(axis=0), corners.max(axis=0)
     cx, cy = (lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0
     aspect = settings.width / settings.height
     yfov = math.radians(settings.yfov_deg)
@@ -214,6 +227,13 @@ def frame_camera(settings: RenderSettings, framing: Framing) -> Camera:
     return Camera(yfov, aspect, (float(cx), float(cy)), distance,
                   ((float(lo[0]), float(lo[1]), float(lo[2])),
                    (float(hi[0]), float(hi[1]), float(hi[2]))))
+
+
+def _reach_offsets() -> np.ndarray:
+    """(26, 3) offsets of length HAND_REACH: the directions of a 3x3x3 grid around a wrist."""
+    d = np.array([(x, y, z) for x in (-1, 0, 1) for y in (-1, 0, 1) for z in (-1, 0, 1)
+                  if (x, y, z) != (0, 0, 0)], dtype=float)
+    return d / np.linalg.norm(d, axis=1, keepdims=True) * HAND_REACH
 
 
 # ---------------------------------------------------------------- renderer (one per process)

@@ -361,3 +361,31 @@ def test_vertex_shading_matches_pyrenders_lighting() -> None:
     mask = _foreground(theirs.astype(np.uint8))
     assert mask.sum() > 500
     assert np.abs(ours - theirs)[mask].mean() < 4.0  # of 255
+
+
+def test_upper_body_framing_from_the_designs_gesture_space() -> None:
+    """Head to above the knees, the figure at rest at least 3/4 of the frame's height, every
+    gesture-space wrist position (with a hand's reach) still in frame."""
+    import math
+
+    from stimuli.build import design_framing
+    from stimuli.design import load_design
+    from stimuli.render import HAND_REACH, gesture_space_points
+
+    for name in ("smoke", "paper-study1"):
+        design = load_design(REPO / "examples/designs" / f"{name}.toml")
+        framing = design_framing(design)
+        for size in ((320, 240), (640, 480)):
+            s = RenderSettings(width=size[0], height=size[1], avatar="character")
+            cam = frame_camera(s, framing)
+            h = 2.0 * cam.distance * math.tan(cam.yfov / 2.0)  # at the body's plane z = 0
+            bottom, top = cam.centre[1] - h / 2.0, cam.centre[1] + h / 2.0
+            crown = 0.99
+            knee = -0.41  # the conformed mesh's knee joint cube
+            assert knee < bottom < 0.0 and crown < top
+            assert (crown - bottom) / h >= 0.75 - 1e-3, (name, (crown - bottom) / h)
+            pts = gesture_space_points(framing)
+            for sign in (-1.0, 1.0):
+                px = cam.project(pts + sign * HAND_REACH * np.array([0.0, 1.0, 0.0]), *size)
+                assert (px >= -0.5).all() and (px[:, 0] <= size[0] + 0.5).all() and (
+                    px[:, 1] <= size[1] + 0.5).all()
