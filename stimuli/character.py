@@ -453,6 +453,41 @@ def _colours(skel: Skeleton, ids: Any, x: np.ndarray, w: np.ndarray) -> np.ndarr
     return col
 
 
+# ------------------------------------------------------------------------------- penetration
+_HAND_JOINTS = ("elbow", "wrist", "thumb", "index", "middle", "ring", "pinky")
+_BODY_JOINTS = ("pelvis", "spine", "chest", "neck", "head")
+
+
+@lru_cache(maxsize=1)
+def _regions() -> tuple[np.ndarray, np.ndarray]:
+    """Vertex masks of the forearms and hands, and of the trunk, legs, neck and head (by each
+    vertex's dominant joint); the upper arms are neither (their skin meets the chest's)."""
+    m = load_character()
+    names = np.array(default_skeleton().names)[m.joint_index[:, 0]]
+    hand = np.array([n[2:].rstrip("123") in _HAND_JOINTS if n[:2] in ("r_", "l_") else False
+                     for n in names])
+    body = np.isin(names, _BODY_JOINTS)
+    return hand, body
+
+
+def penetration_depth(verts: np.ndarray, normals: np.ndarray) -> float:
+    """Deepest point (m) of a forearm or hand inside the trunk, legs or head in one skinned frame.
+
+    Depth of a hand vertex: its distance behind the nearest body vertex's tangent plane, counted
+    only within 5 cm of that vertex (beyond that the nearest-point sign is unreliable). An
+    approximation of the signed distance, good enough to rank gestures and flag collisions."""
+    from scipy.spatial import cKDTree
+
+    hand, body = _regions()
+    dist, idx = cKDTree(verts[body]).query(verts[hand], distance_upper_bound=0.05)
+    ok = np.isfinite(np.asarray(dist))
+    if not ok.any():
+        return 0.0
+    near = np.flatnonzero(body)[np.asarray(idx)[ok]]
+    depth = -np.einsum("va,va->v", verts[hand][ok] - verts[near], normals[near])
+    return float(max(0.0, depth.max()))
+
+
 # ------------------------------------------------------------------------------- idle life
 BLINK_S = 0.16  # s from open to closed and open again (a spontaneous blink: 0.1-0.4 s)
 BLINK_GAP_S = (2.0, 6.0)  # s between blinks (spontaneous rate ~10-20 per minute)

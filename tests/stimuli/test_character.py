@@ -389,3 +389,14 @@ def test_upper_body_framing_from_the_designs_gesture_space() -> None:
                 px = cam.project(pts + sign * HAND_REACH * np.array([0.0, 1.0, 0.0]), *size)
                 assert (px >= -0.5).all() and (px[:, 0] <= size[0] + 0.5).all() and (
                     px[:, 1] <= size[1] + 0.5).all()
+
+
+def test_penetration_depth_flags_a_hand_inside_the_body(model) -> None:  # noqa: ANN001
+    from stimuli.character import penetration_depth
+    from stimuli_testlib import rot_z  # type: ignore[import-not-found]
+
+    rest = pose_animation(1)
+    assert penetration_depth(*model.skin(rest.global_positions[0], rest.global_rotations[0])) < 0.005
+    inside = pose_animation(1, {"r_shoulder": rot_z(0.5)})  # right arm swung across the belly
+    depth = penetration_depth(*model.skin(inside.global_positions[0], inside.global_rotations[0]))
+    assert depth > 0.02
