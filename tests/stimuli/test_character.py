@@ -18,6 +18,7 @@ from stimuli_testlib import (  # type: ignore[import-not-found]
     TINY,
     arm_synth,
     pose_animation,
+    rot_z,
     write_design,
 )
 
@@ -249,7 +250,7 @@ def test_a_character_design_records_the_avatar_in_the_manifest(tmp_path: Path) -
     assert man["avatar"]["version"] == character_digest()
     assert all(c["render"]["settings"]["avatar"] == "character" for c in man["clips"])
     bad = write_design(tmp_path / "bad.toml", 'avatar = "robot"\n' + TINY.format(gesture="x"))
-    with pytest.raises(DesignError, match=r"bad.toml:1: avatar must be one of"):
+    with pytest.raises(DesignError, match=r"bad.toml:1: avatar: must be one of"):
         load_design(bad)
 
 
@@ -393,7 +394,6 @@ def test_upper_body_framing_from_the_designs_gesture_space() -> None:
 
 def test_penetration_depth_flags_a_hand_inside_the_body(model) -> None:  # noqa: ANN001
     from stimuli.character import penetration_depth
-    from stimuli_testlib import rot_z  # type: ignore[import-not-found]
 
     rest = pose_animation(1)
     assert penetration_depth(*model.skin(rest.global_positions[0], rest.global_rotations[0])) < 0.005

@@ -9,6 +9,7 @@ from typing import Any
 import pytest
 
 from study_app.manifest import ManifestError, load_manifest
+from study_app.state import app_state
 
 
 def clip_url(client: Any, helpers: Any) -> tuple[str, bytes]:
@@ -62,6 +63,8 @@ def test_manifest_rejects_paths_outside_the_directory(tmp_path: Path, stimuli_di
     (lambda d: d["pairs"][0].update(direction=5), "direction"),
     (lambda d: d["clips"][1].pop("sha256"), "clips[1]"),
     (lambda d: d.pop("pairs"), "lists"),
+    (lambda d: d.update(paradigm="intent_ranking"), "paradigm 'intent_ranking': the study app runs "
+                                                    "'dimension_choice' stimulus sets only so far"),
 ])
 def test_manifest_errors_name_the_entry(tmp_path: Path, stimuli_dir: Path, mutate: Any, words: str) -> None:
     import json
@@ -81,7 +84,7 @@ def test_malformed_manifest_json_names_line(tmp_path: Path) -> None:
 
 
 def test_posters(client: Any, app: Any, stimuli_dir: Path) -> None:
-    m = app.extensions["gesturelab"].manifest
+    m = app_state(app).manifest
     with_poster = m.clips["beat_neutral"]
     r = client.get(f"/clips/{with_poster.key}.png")
     assert r.status_code == 200 and r.mimetype == "image/png"
