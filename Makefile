@@ -22,12 +22,13 @@ system-deps:
 	  else echo "warning: missing Debian packages (run as root to install):$$missing"; fi; \
 	fi
 
+# Last step: the character avatar's CC0 assets, the pinned anny wheel fetched with
+# `pip download --no-deps`, verified and extracted into ~/.cache/gesturelab/assets
+# (stimuli/assets.py; needs PyPI once per machine; docs/character.md).
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e ".[test]"
-	# the character's CC0 assets: the pinned anny wheel via `pip download --no-deps`, verified and
-	# extracted into ~/.cache/gesturelab/assets (stimuli/assets.py; needs PyPI once per machine)
 	$(PY) -m stimuli.assets
 	touch $(STAMP)
 
