@@ -159,7 +159,7 @@ def render_job(key: str, rotations: np.ndarray, root_positions: np.ndarray, fps:
     poster_img: list[np.ndarray] = []
 
     def frames() -> Any:
-        for i, f in enumerate(render_frames(anim, settings, camera, idle_seed)):
+        for i, f in enumerate(render_frames(anim, settings, camera, idle_seed, audio_text)):
             if i == poster:
                 poster_img.append(f)
             yield f

@@ -539,6 +539,29 @@ def with_breathing(anim: Any, idle: Idle) -> Any:
                      skeleton=anim.skeleton)
 
 
+JAW_OPEN = 0.45  # jawOpen weight at the top of a syllable (1 = the face unit's full opening)
+
+
+def jaw_track(n_frames: int, fps: float, words: list[list[Any]] | None) -> np.ndarray:
+    """(N,) jawOpen weights for the words spoken in a clip ((text, start s, end s), clip time).
+
+    A stand-in for visemes, so the mouth moves while the speech track plays: one open-close
+    cycle per syllable (vowel groups of the written word), spread evenly over the word."""
+    import re
+
+    jaw = np.zeros(n_frames)
+    t = np.arange(n_frames) / fps
+    for text, start, end in words or []:
+        start, end = float(start), float(end)
+        if end <= start:
+            continue
+        syllables = max(1, len(re.findall(r"[aeiouy]+", str(text).lower())))
+        inside = (t >= start) & (t <= end)
+        phase = (t[inside] - start) / (end - start) * syllables
+        jaw[inside] = np.maximum(jaw[inside], JAW_OPEN * 0.5 * (1.0 - np.cos(2.0 * np.pi * phase)))
+    return jaw
+
+
 # --------------------------------------------------------------------------- the fist's thumb
 THUMB_TIP = 0.025  # m beyond the thumb's last joint (the skeleton ends at the IP joint)
 THUMB_CLEARANCE = 0.016  # m from the fisted fingers' middle phalanges to the thumb tip's axis

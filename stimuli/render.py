@@ -465,20 +465,27 @@ def posed_frames(anim: Animation, avatar: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def render_frames(anim: Animation, settings: RenderSettings, camera: Camera,
-                  idle_seed: str | None = None) -> Iterator[np.ndarray]:
+                  idle_seed: str | None = None,
+                  words: list[list[Any]] | None = None) -> Iterator[np.ndarray]:
     """Yield one RGB frame per animation frame.
 
-    ``idle_seed`` (character only) adds blinks and breathing, a function of the seed and the
-    clip's length (stimuli.character.idle_life); the build seeds it per base."""
+    Character only: ``idle_seed`` adds blinks and breathing, a function of the seed and the
+    clip's length (stimuli.character.idle_life; the build seeds it per base), and ``words``
+    ((text, start, end) in clip time, the speech track's) open the jaw syllable by syllable."""
     scene = scene_for(settings, camera)
     faces: list[dict[str, float] | None] = [None] * anim.n_frames
-    if idle_seed is not None and isinstance(scene, CharacterScene):
-        from .character import idle_life, with_breathing
+    if isinstance(scene, CharacterScene) and (idle_seed is not None or words):
+        from .character import idle_life, jaw_track, with_breathing
 
-        idle = idle_life(anim.n_frames, anim.fps, idle_seed)
-        anim = with_breathing(anim, idle)
-        faces = [{"eyeBlinkLeft": float(b), "eyeBlinkRight": float(b)} if b > 0 else None
-                 for b in idle.blink]
+        blink = np.zeros(anim.n_frames)
+        if idle_seed is not None:
+            idle = idle_life(anim.n_frames, anim.fps, idle_seed)
+            anim = with_breathing(anim, idle)
+            blink = idle.blink
+        jaw = jaw_track(anim.n_frames, anim.fps, words)
+        faces = [{k: float(v) for k, v in (("eyeBlinkLeft", b), ("eyeBlinkRight", b),
+                                            ("jawOpen", j)) if v > 0} or None
+                 for b, j in zip(blink, jaw, strict=True)]
     pos, rot = posed_frames(anim, settings.avatar)
     for t in range(anim.n_frames):
         if isinstance(scene, CharacterScene):

@@ -400,3 +400,15 @@ def test_penetration_depth_flags_a_hand_inside_the_body(model) -> None:  # noqa:
     inside = pose_animation(1, {"r_shoulder": rot_z(0.5)})  # right arm swung across the belly
     depth = penetration_depth(*model.skin(inside.global_positions[0], inside.global_rotations[0]))
     assert depth > 0.02
+
+
+def test_the_jaw_moves_with_the_spoken_words_only() -> None:
+    from stimuli.character import JAW_OPEN, jaw_track
+
+    jaw = jaw_track(50, 25.0, [["hello", 0.4, 0.8], ["there", 1.2, 1.5]])
+    t = np.arange(50) / 25.0
+    silent = (t < 0.4) | ((t > 0.8) & (t < 1.2)) | (t > 1.5)
+    assert not jaw[silent].any() and 0.5 * JAW_OPEN < jaw.max() <= JAW_OPEN
+    hello = jaw[(t >= 0.4) & (t <= 0.8)]
+    assert ((hello[1:-1] > hello[:-2]) & (hello[1:-1] > hello[2:])).sum() == 2  # hel-lo
+    assert not jaw_track(50, 25.0, None).any()
