@@ -319,23 +319,40 @@ def build_character(skel: Skeleton, data: dict[str, Any]) -> CharacterModel:
     targets_all = {k.split("/", 1)[1]: np.einsum("vab,vb->va", blend[:, :, :3],
                                                   np.asarray(data[k], dtype=float))
                    for k in data if k.startswith("target/")}
-    colours_all = _colours(skel, ids, conformed, full)
+    marks = _Marks.of(skel, ids, conformed)
     body_src, body_pos, body_faces = _decimated(conformed, np.asarray(data["faces/body"]), DECIMATE)
+    # Body attributes as arrays, so that cutting along colour boundaries can interpolate them.
+    body_w = full[body_src]
+    body_t = {k: v[body_src] for k, v in targets_all.items()}
+    for field in marks.boundaries():
+        body_pos, body_faces, body_w, body_t = _cut(body_pos, body_faces, body_w, body_t,
+                                                     field(body_pos))
+    names = np.array(skel.names)
+    face_w = body_w[body_faces].mean(axis=1)
+    body_face_colours = marks.colours(body_pos[body_faces].mean(axis=1),
+                                      names[np.argmax(face_w, axis=1)])
     other = np.concatenate([np.asarray(data[f"faces/{g}"]) for g in
                             ("helper-l-eye", "helper-r-eye", "helper-upper-teeth",
                              "helper-lower-teeth", "helper-tongue")])
     other_src = np.unique(other)
     remap = np.full(len(verts), -1, dtype=np.int64)
-    remap[other_src] = np.arange(len(other_src)) + len(body_src)
-    src = np.concatenate([body_src, other_src])
+    remap[other_src] = np.arange(len(other_src)) + len(body_pos)
+    helper = _helper_colours(ids, conformed)
+    hc = helper[other]  # (F, 3, 4) corner colours: the majority per face
+    same = np.all(hc[:, 1] == hc[:, 2], axis=1)
+    other_face_colours = np.where(same[:, None], hc[:, 1], hc[:, 0])
     rest = np.concatenate([body_pos, conformed[other_src]])
-    faces = np.concatenate([body_faces, remap[other]]).astype(np.int32)
-    # Crisp clothing edges: every face takes one colour and vertices on a colour boundary are
-    # split (same position, weights and normal), so no colour bleeds across a decimated face.
+    w = np.concatenate([body_w, full[other_src]])
+    targets = {k: np.concatenate([body_t[k], v[other_src]]) for k, v in targets_all.items()}
+    faces = np.concatenate([body_faces, remap[other]]).astype(np.int64)
+    # Crisp clothing edges: every face has one colour and vertices on a colour boundary are
+    # split (same position, weights and normal); the boundaries themselves were cut into the
+    # mesh above, so they are smooth lines, not the decimated faces' zigzag.
     normals = _vertex_normals(rest, faces)
-    corner, colours, faces = _split_by_colour(faces, colours_all[src])
-    src, rest, normals = src[corner], rest[corner], normals[corner]
-    w = full[src]
+    corner, colours, faces = _split_by_colour(
+        faces, np.concatenate([body_face_colours, other_face_colours]))
+    rest, normals, w = rest[corner], normals[corner], w[corner]
+    targets = {k: v[corner] for k, v in targets.items()}
     cubes = {}
     for n in skel.names:  # joint cube centres, conformed with their corners' mean weights
         c_ids = ids(_landmark(n))
@@ -351,22 +368,61 @@ def build_character(skel: Skeleton, data: dict[str, Any]) -> CharacterModel:
         rest=rest.astype(f32), normals=normals.astype(f32), faces=faces,
         colours=colours.astype(f32), joint_index=top_i, joint_weight=top_w.astype(f32),
         rest_joints=skel.rest_positions(),
-        targets={k: v[src].astype(f32) for k, v in targets_all.items()},
+        targets={k: v.astype(f32) for k, v in targets.items()},
         cubes=cubes, scale=scale, segments=segments)
 
 
-def _split_by_colour(faces: np.ndarray, colours: np.ndarray) -> tuple[
+def _split_by_colour(faces: np.ndarray, face_colours: np.ndarray) -> tuple[
         np.ndarray, np.ndarray, np.ndarray]:
-    """One colour per face (the majority of its corners'), boundary vertices duplicated.
+    """Vertices duplicated so that each face's corners carry its one colour.
 
     Returns, per output vertex, the input vertex it copies, the (V', 4) colours and the faces."""
-    palette, cid = np.unique(colours, axis=0, return_inverse=True)
-    cid = cid.ravel()
-    c = cid[faces]  # (F, 3)
-    face_c = np.where(c[:, 1] == c[:, 2], c[:, 1], c[:, 0])  # the majority, else corner 0's
-    pairs = np.stack([faces.ravel(), np.repeat(face_c, 3)], axis=1)
+    palette, cid = np.unique(face_colours, axis=0, return_inverse=True)
+    pairs = np.stack([faces.ravel(), np.repeat(cid.ravel(), 3)], axis=1)
     uniq, inverse = np.unique(pairs, axis=0, return_inverse=True)
     return uniq[:, 0], palette[uniq[:, 1]], inverse.reshape(-1, 3).astype(np.int32)
+
+
+def _cut(pos: np.ndarray, faces: np.ndarray, w: np.ndarray, targets: dict[str, np.ndarray],
+         f: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+    """The mesh with every face that ``f`` changes sign across split along f = 0.
+
+    New vertices lie on the crossed edges (shared by both faces of an edge, so no cracks), with
+    position, weights and face-unit displacements interpolated; winding is kept."""
+    side = f > 0
+    cross = side[faces].any(axis=1) & ~side[faces].all(axis=1)
+    if not cross.any():
+        return pos, faces, w, targets
+    made: dict[tuple[int, int], int] = {}
+    ends: list[tuple[int, int, float]] = []
+
+    def point(a: int, b: int) -> int:
+        key = (a, b) if a < b else (b, a)
+        if key not in made:
+            t = float(f[key[0]] / (f[key[0]] - f[key[1]]))
+            made[key] = len(pos) + len(ends)
+            ends.append((key[0], key[1], t))
+        return made[key]
+
+    out = []
+    for a, b, c in faces[cross].tolist():
+        if side[a] != side[b] and side[a] != side[c]:
+            x, y, z = a, b, c
+        elif side[b] != side[a] and side[b] != side[c]:
+            x, y, z = b, c, a
+        else:
+            x, y, z = c, a, b
+        p, q = point(x, y), point(x, z)
+        out += [(x, p, q), (p, y, z), (p, z, q)]
+    i0 = np.array([e[0] for e in ends])
+    i1 = np.array([e[1] for e in ends])
+    t = np.array([e[2] for e in ends])[:, None]
+
+    def lerp(a: np.ndarray) -> np.ndarray:
+        return np.concatenate([a, (1.0 - t) * a[i0] + t * a[i1]])
+
+    new_faces = np.concatenate([faces[~cross], np.array(out, dtype=faces.dtype)])
+    return lerp(pos), new_faces, lerp(w), {k: lerp(v) for k, v in targets.items()}
 
 
 def _slimmed(x: np.ndarray, trunk: np.ndarray) -> np.ndarray:
@@ -416,38 +472,74 @@ def _vertex_normals(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
 
 
-def _colours(skel: Skeleton, ids: Any, x: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """(V, 4) float colours of every vertex: clothing by dominant joint and height, face
-    regions by position relative to the head's landmarks."""
-    names = np.array(skel.names)
-    dominant = names[np.argmax(w, axis=1)]
+COLLAR = -0.035  # m from the neck joint cube to the collar at the neck (below it)
+NECK_R = 0.06  # m: around the neck the collar is level; farther out it rises over the shoulders
+SLEEVE = 0.03  # m above the rest wrist where the sleeves end
+
+
+@dataclass(frozen=True)
+class _Marks:
+    """Where the colour regions meet, from the conformed rest mesh's landmarks.
+
+    Each boundary is the zero set of a smooth function of rest position, so it can be cut into
+    the mesh (:func:`_cut`) and be a clean line whatever the decimation."""
+
+    belt: float  # y of the shirt's hem
+    sleeve: float  # y where the sleeves end
+    collar: float  # y of the collar at the neck
+    neck: np.ndarray  # neck joint cube centre (the collar's axis)
+    head: np.ndarray  # head joint cube centre
+    brow: float  # hairline height above the head cube at the eyes' plane
+    front: float  # z of the eyes' plane relative to the head cube
+
+    @classmethod
+    def of(cls, skel: Skeleton, ids: Any, x: np.ndarray) -> _Marks:
+        rest = skel.rest_positions()
+        head = x[ids("joint-head")].mean(axis=0)
+        neck = x[ids("joint-neck")].mean(axis=0)
+        eyes = (x[ids("joint-r-eye")].mean(axis=0) + x[ids("joint-l-eye")].mean(axis=0)) / 2.0
+        return cls(belt=_BELT, sleeve=float(rest[skel.index["r_wrist"], 1]) + SLEEVE,
+                   collar=float(neck[1]) + COLLAR, neck=neck, head=head,
+                   brow=float(eyes[1] - head[1]) + 0.045, front=float(eyes[2] - head[2]))
+
+    def hair(self, x: np.ndarray) -> np.ndarray:
+        """> 0 on the hair cap: above the brow line, which tilts down toward the nape."""
+        rel = x - self.head
+        depth = np.clip((self.front - rel[:, 2]) / max(self.front, 1e-6), 0.0, 2.0)
+        return np.asarray(rel[:, 1] - (self.brow - 0.11 * depth))
+
+    def collar_line(self, x: np.ndarray) -> np.ndarray:
+        """< 0 under the shirt's neckline: level around the neck, rising 1:1 beyond NECK_R."""
+        r = np.hypot(x[:, 0] - self.neck[0], x[:, 2] - self.neck[2])
+        return np.asarray(x[:, 1] - self.collar - np.maximum(0.0, r - NECK_R))
+
+    def boundaries(self) -> list[Any]:
+        return [lambda x: x[:, 1] - self.belt, lambda x: x[:, 1] - self.sleeve,
+                self.collar_line, self.hair]
+
+    def colours(self, x: np.ndarray, dominant: np.ndarray) -> np.ndarray:
+        """(N, 4) colours of body points ``x`` (face centroids) with their dominant joints."""
+        col = np.tile(np.array(SKIN), (len(x), 1))
+        y = x[:, 1]
+        trunk = np.isin(dominant, ["pelvis", "spine", "chest", "neck"])
+        arm = np.isin(dominant, ["r_shoulder", "l_shoulder", "r_elbow", "l_elbow"])
+        shirt = (trunk & (self.collar_line(x) < 0)) | (arm & (y > self.sleeve))
+        col[shirt] = SHIRT
+        col[(trunk | arm) & (y < self.belt)] = TROUSERS
+        col[y < -0.75] = SHOES
+        col[(dominant == "head") & (self.hair(x) > 0)] = HAIR
+        return col
+
+
+def _helper_colours(ids: Any, x: np.ndarray) -> np.ndarray:
+    """(V, 4) colours of the eyes (white, dark iris in front), teeth and tongue (others: skin)."""
     col = np.tile(np.array(SKIN), (len(x), 1))
-    clothed = np.isin(dominant, ["pelvis", "spine", "chest", "r_shoulder", "l_shoulder",
-                                 "r_elbow", "l_elbow"])
-    col[clothed] = SHIRT
-    col[clothed & (x[:, 1] < _BELT)] = TROUSERS
-    # Sleeves end a little above the wrist.
-    for s in ("r", "l"):
-        wrist = skel.rest_positions()[skel.index[f"{s}_wrist"]]
-        col[(dominant == f"{s}_elbow") & (x[:, 1] < wrist[1] + 0.03)] = SKIN
-    col[x[:, 1] < -0.75] = SHOES
-    head = x[ids("joint-head")].mean(axis=0)
-    eye_r, eye_l = (x[ids(f"joint-{s}-eye")].mean(axis=0) for s in ("r", "l"))
-    eyes_mid = (eye_r + eye_l) / 2.0
-    head_rel = x - head
-    on_head = dominant == "head"
-    # Hair: a cap above the brow line, tilting down toward the nape.
-    brow = eyes_mid[1] - head[1] + 0.045
-    front = eyes_mid[2] - head[2]
-    depth = np.clip((front - head_rel[:, 2]) / max(front, 1e-6), 0.0, 2.0)  # 0 at the eyes' plane
-    col[on_head & (head_rel[:, 1] > brow - 0.11 * depth)] = HAIR
     for g, c in (("helper-upper-teeth", TEETH), ("helper-lower-teeth", TEETH),
                  ("helper-tongue", TONGUE)):
         col[ids(g)] = c
     for s in ("l", "r"):
         e = ids(f"helper-{s}-eye")
-        centre = x[e].mean(axis=0)
-        d = x[e] - centre
+        d = x[e] - x[e].mean(axis=0)
         d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
         col[e] = np.where((d[:, 2] > 0.80)[:, None], IRIS, EYE_WHITE)
     return col
