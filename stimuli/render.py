@@ -391,6 +391,7 @@ class CharacterScene:
         scene.add(pyrender.Mesh(primitives=[self.primitive]), name="character")
         _add_camera_and_lights(scene, camera)
         self.scene = scene
+        self._layout_checked = False
 
     def _shade(self, normals: np.ndarray) -> np.ndarray:
         """(V, 4) lit vertex colours: ambient + Lambert of every light, then gamma 1/2.2."""
@@ -423,6 +424,14 @@ class CharacterScene:
                 if r is not None:
                     r._platform.make_current()
                 GL.glBindBuffer(GL.GL_ARRAY_BUFFER, p._buffers[0])
+                if not self._layout_checked:  # pyrender internals: positions|normals|colour_0
+                    size = int(GL.glGetBufferParameteriv(GL.GL_ARRAY_BUFFER, GL.GL_BUFFER_SIZE))
+                    if size != data.nbytes:
+                        raise RuntimeError(
+                            f"pyrender's vertex buffer holds {size} bytes, not the {data.nbytes} "
+                            "of interleaved positions, normals and colours this renderer writes; "
+                            "its layout changed (stimuli/render.py, CharacterScene.pose)")
+                    self._layout_checked = True
                 GL.glBufferSubData(GL.GL_ARRAY_BUFFER, 0, data.nbytes, data)
 
     def render(self) -> np.ndarray:
