@@ -46,6 +46,7 @@ SKIN = (0.80, 0.60, 0.48, 1.0)
 SHIRT = (0.28, 0.40, 0.55, 1.0)
 TROUSERS = (0.24, 0.25, 0.30, 1.0)
 HAIR = (0.22, 0.16, 0.12, 1.0)
+BROWS = (0.20, 0.14, 0.10, 1.0)
 LIPS = (0.66, 0.38, 0.36, 1.0)
 EYE_WHITE = (0.92, 0.91, 0.88, 1.0)
 IRIS = (0.18, 0.12, 0.08, 1.0)
@@ -475,6 +476,9 @@ def _vertex_normals(v: np.ndarray, f: np.ndarray) -> np.ndarray:
 COLLAR = -0.035  # m from the neck joint cube to the collar at the neck (below it)
 NECK_R = 0.06  # m: around the neck the collar is level; farther out it rises over the shoulders
 SLEEVE = 0.03  # m above the rest wrist where the sleeves end
+# Eyebrow ellipse (m): half-length, half-height, outward shift and height of its centre from the
+# eye's centre, and the slope that lowers its outer end.
+BROW = (0.024, 0.0058, 0.004, 0.019, 0.10)
 
 
 @dataclass(frozen=True)
@@ -491,16 +495,19 @@ class _Marks:
     head: np.ndarray  # head joint cube centre
     brow: float  # hairline height above the head cube at the eyes' plane
     front: float  # z of the eyes' plane relative to the head cube
+    eyes: tuple[np.ndarray, np.ndarray]  # eye joint cube centres (right, left)
 
     @classmethod
     def of(cls, skel: Skeleton, ids: Any, x: np.ndarray) -> _Marks:
         rest = skel.rest_positions()
         head = x[ids("joint-head")].mean(axis=0)
         neck = x[ids("joint-neck")].mean(axis=0)
-        eyes = (x[ids("joint-r-eye")].mean(axis=0) + x[ids("joint-l-eye")].mean(axis=0)) / 2.0
+        eye_r, eye_l = x[ids("joint-r-eye")].mean(axis=0), x[ids("joint-l-eye")].mean(axis=0)
+        eyes = (eye_r + eye_l) / 2.0
         return cls(belt=_BELT, sleeve=float(rest[skel.index["r_wrist"], 1]) + SLEEVE,
                    collar=float(neck[1]) + COLLAR, neck=neck, head=head,
-                   brow=float(eyes[1] - head[1]) + 0.045, front=float(eyes[2] - head[2]))
+                   brow=float(eyes[1] - head[1]) + 0.045, front=float(eyes[2] - head[2]),
+                   eyes=(eye_r, eye_l))
 
     def hair(self, x: np.ndarray) -> np.ndarray:
         """> 0 on the hair cap: above the brow line, which tilts down toward the nape."""
@@ -513,9 +520,21 @@ class _Marks:
         r = np.hypot(x[:, 0] - self.neck[0], x[:, 2] - self.neck[2])
         return np.asarray(x[:, 1] - self.collar - np.maximum(0.0, r - NECK_R))
 
+    def eyebrows(self, x: np.ndarray) -> np.ndarray:
+        """> 0 inside either eyebrow: a thin ellipse above each eye, its outer end lower."""
+        out = np.full(len(x), -1.0)
+        for eye in self.eyes:
+            outward = np.sign(eye[0])  # +x for the left eye, -x for the right
+            dx = (x[:, 0] - eye[0] - outward * BROW[2]) * outward
+            dy = x[:, 1] - eye[1] - BROW[3] + BROW[4] * dx  # outer end lower
+            out = np.maximum(out, 1.0 - (dx / BROW[0]) ** 2 - (dy / BROW[1]) ** 2)
+        return out
+
     def boundaries(self) -> list[Any]:
+        """The fields cut into the mesh, in order; the eyebrows twice, because a thin curved
+        region can cross a face between its corners, which the second pass then catches."""
         return [lambda x: x[:, 1] - self.belt, lambda x: x[:, 1] - self.sleeve,
-                self.collar_line, self.hair]
+                self.collar_line, self.hair, self.eyebrows, self.eyebrows]
 
     def colours(self, x: np.ndarray, dominant: np.ndarray) -> np.ndarray:
         """(N, 4) colours of body points ``x`` (face centroids) with their dominant joints."""
@@ -527,7 +546,10 @@ class _Marks:
         col[shirt] = SHIRT
         col[(trunk | arm) & (y < self.belt)] = TROUSERS
         col[y < -0.75] = SHOES
-        col[(dominant == "head") & (self.hair(x) > 0)] = HAIR
+        head = dominant == "head"
+        col[head & (self.hair(x) > 0)] = HAIR
+        front = x[:, 2] > min(e[2] for e in self.eyes) - 0.01
+        col[head & front & (self.eyebrows(x) > 0)] = BROWS
         return col
 
 
