@@ -325,13 +325,21 @@ def build_character(skel: Skeleton, data: dict[str, Any]) -> CharacterModel:
     # Body attributes as arrays, so that cutting along colour boundaries can interpolate them.
     body_w = full[body_src]
     body_t = {k: v[body_src] for k, v in targets_all.items()}
+    # The lips' outline is the 0.5 level of MPFB2's lips mask (an attribute, not a function of
+    # position): cut first and carried through the other cuts like the face units.
+    lips_all = np.asarray(data.get("mask/lips", np.zeros(len(verts))), dtype=float)[:, None]
+    body_t["~lips"] = lips_all[body_src]
+    body_pos, body_faces, body_w, body_t = _cut(body_pos, body_faces, body_w, body_t,
+                                                 body_t["~lips"][:, 0] - 0.5)
     for field in marks.boundaries():
         body_pos, body_faces, body_w, body_t = _cut(body_pos, body_faces, body_w, body_t,
                                                      field(body_pos))
+    lips = body_t.pop("~lips")[:, 0][body_faces].mean(axis=1) > 0.5
     names = np.array(skel.names)
     face_w = body_w[body_faces].mean(axis=1)
     body_face_colours = marks.colours(body_pos[body_faces].mean(axis=1),
                                       names[np.argmax(face_w, axis=1)])
+    body_face_colours[lips] = LIPS
     other = np.concatenate([np.asarray(data[f"faces/{g}"]) for g in
                             ("helper-l-eye", "helper-r-eye", "helper-upper-teeth",
                              "helper-lower-teeth", "helper-tongue")])

@@ -75,6 +75,9 @@ def test_assets_are_the_pinned_cc0_wheel_and_its_licences_travel_with_them() -> 
     assert data["vertices"].shape == (19158, 3)
     assert {"jawOpen", "eyeBlinkLeft", "eyeBlinkRight"} <= {
         k.split("/", 1)[1] for k in data if k.startswith("target/")}
+    lips = data["vertices"][data["mask/lips"] > 0.5]  # MPFB2's UV lips mask, per vertex
+    assert 100 < len(lips) < 500 and np.ptp(lips[:, 0]) < 0.07  # a mouth's width, centred
+    assert abs(lips[:, 0].mean()) < 0.005
 
 
 def test_a_wheel_with_the_wrong_checksum_is_refused(tmp_path: Path,
