@@ -707,8 +707,7 @@ def _thumb_fix(side: str) -> tuple[np.ndarray, float]:
     idx = [skel.index[n] for n in skel.finger_joint_names(side)]
     rot[0, idx] = finger_rotations(FIST, side)
     a = Animation(rotations=rot, root_positions=np.zeros((1, 3)))
-    p, r = a.global_positions[0], a.global_rotations[0]
-    w = p[skel.index[f"{s}_wrist"]]
+    p, r = a.global_positions[0], a.global_rotations[0]  # the wrist frame is the world's here
     j3 = skel.index[f"{s}_thumb3"]
     tip = p[j3] + THUMB_TIP * _unit(r[j3] @ np.array(skel[f"{s}_thumb3"].offset))
     base = p[skel.index[f"{s}_thumb1"]]
@@ -720,7 +719,6 @@ def _thumb_fix(side: str) -> tuple[np.ndarray, float]:
     u0, u1 = _unit(tip - base), _unit(target - base)
     axis = np.cross(u0, u1)
     angle = float(np.arctan2(np.linalg.norm(axis), u0 @ u1))
-    del w
     return _unit(axis), angle
 
 
