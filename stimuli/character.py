@@ -552,7 +552,7 @@ class _Marks:
         arm = np.isin(dominant, ["r_shoulder", "l_shoulder", "r_elbow", "l_elbow"])
         shirt = (trunk & (self.collar_line(x) < 0)) | (arm & (y > self.sleeve))
         col[shirt] = SHIRT
-        col[(trunk | arm) & (y < self.belt)] = TROUSERS
+        col[trunk & (y < self.belt)] = TROUSERS
         col[y < -0.75] = SHOES
         head = dominant == "head"
         col[head & (self.hair(x) > 0)] = HAIR

@@ -259,10 +259,12 @@ def test_a_character_design_records_the_avatar_in_the_manifest(tmp_path: Path) -
 
 # --------------------------------------------------------------------------------- fist
 def _fist_facing_camera() -> synthesis.Animation:
-    """The right hand fisted, the body turned so that the palm faces the camera (+z)."""
+    """The right hand fisted at the end of a forearm held forward, the body turned so that the
+    palm (it faces the midline) looks at the camera (+z), clear of the trunk."""
     c, s = np.cos(-np.pi / 2), np.sin(-np.pi / 2)
     turn = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-    return pose_animation(1, {"pelvis": turn}, fist="right")
+    forward = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])  # elbow flexed 90 degrees
+    return pose_animation(1, {"pelvis": turn, "r_elbow": forward}, fist="right")
 
 
 def test_the_fisted_thumb_lies_across_the_fingers_and_nothing_else_moves() -> None:
