@@ -31,7 +31,7 @@ def main() -> None:
     ap.add_argument("--limit-mm", type=float, default=10.0, help="depth counted as a collision")
     args = ap.parse_args()
     model = load_character()
-    names = synthesis.load_lexicon().names()  # type: ignore[attr-defined]
+    names = synthesis.load_lexicon().names()
     t0 = time.perf_counter()
     rows = []
     for lex in names:

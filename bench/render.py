@@ -118,7 +118,9 @@ def avatar_comparison(w: int, h: int, gesture: str, reps: int) -> None:
         alone_frames += n
     shutil.rmtree(tmp, ignore_errors=True)
     load1 = os.getloadavg()
-    model = scenes["character"].model  # type: ignore[union-attr]
+    from stimuli.character import load_character
+
+    model = load_character()  # the one the character scene holds (cached)
     fps_m = frames["mannequin"] / secs["mannequin"]
     fps_c = frames["character"] / secs["character"]
     print(f"[0] avatars at {w}x{h}, {reps} clips of {gesture} each, interleaved; load average "
