@@ -186,7 +186,7 @@ def poster_frame(anim: Animation, lead_frames: int) -> int:
 # ------------------------------------------------------------------------------- render job
 def render_job(key: str, rotations: np.ndarray, root_positions: np.ndarray, fps: float,
                settings: RenderSettings, camera: Camera, poster: int, cache_root: str,
-               audio_text: Any = None) -> dict[str, Any]:
+               audio_text: Any = None, idle_seed: str | None = None) -> dict[str, Any]:
     """Render and encode one clip into the cache (runs in a worker; arguments are picklable)."""
     from .encode import encode_mp4, probe, write_png
     from .render import render_frames
@@ -201,7 +201,7 @@ def render_job(key: str, rotations: np.ndarray, root_positions: np.ndarray, fps:
         # Festival is deterministic per voice and text: the parent's timing, this worker's audio
         from .festival import speak, write_track
 
-        speech = speak(audio_text["words"], audio_text["festival"])
+        speech = speak([w[0] for w in audio_text["words"]], audio_text["festival"])
         audio = write_track(speech, audio_text["offset"], anim.n_frames / fps, mp4.with_suffix(".wav"))
     elif audio_text:
         from .speech import speech_track
@@ -210,7 +210,8 @@ def render_job(key: str, rotations: np.ndarray, root_positions: np.ndarray, fps:
     poster_img: list[np.ndarray] = []
 
     def frames() -> Any:
-        for i, f in enumerate(render_frames(anim, settings, camera)):
+        words = audio_text["words"] if isinstance(audio_text, dict) else audio_text
+        for i, f in enumerate(render_frames(anim, settings, camera, idle_seed, words)):
             if i == poster:
                 poster_img.append(f)
             yield f
@@ -273,7 +274,7 @@ def build_stimuli(design_path: str | Path, out_dir: str | Path, workers: int | N
     length = {b.id: lead + tail + max(raw[s].n_frames + extra[s] for s in specs if s.base == b.id)
               for b in design.bases if any(s.base == b.id for s in specs)}
     clips: dict[ClipSpec, dict[str, Any]] = {}
-    jobs: list[tuple[ClipSpec, str, Animation, int, Any]] = []
+    jobs: list[tuple[ClipSpec, str, Animation, int, Any, str | None]] = []
     for spec in specs:
         anim = pad(raw[spec], lead + extra[spec], length[spec.base])
         audio_text: Any = None
@@ -281,12 +282,14 @@ def build_stimuli(design_path: str | Path, out_dir: str | Path, workers: int | N
             own = float(raw[spec].meta.get("time_offset", 0.0) or 0.0)
             audio_text = _speech_words(raw[spec], lead / fps + speech_at[spec.base] - own)
         if audio_text and spec.base in timed:  # Festival's own audio, at the synthesis times
-            audio_text = {"festival": design.voice, "words": [w[0] for w in audio_text],
+            audio_text = {"festival": design.voice, "words": audio_text,
                           "offset": round(speech_at[spec.base] + lead / fps, 4)}
-        key = clip_key(anim, settings, camera, json.dumps(audio_text) if audio_text else None)
+        idle = idle_seed(design, spec)
+        key = clip_key(anim, settings, camera, json.dumps(audio_text) if audio_text else None,
+                       idle)
         clips[spec] = {"key": key, "anim": anim, "features": clip_features(raw[spec])}
         if cache.lookup(key) is None and all(j[1] != key for j in jobs):  # identical motion once
-            jobs.append((spec, key, anim, poster_frame(anim, lead + extra[spec]), audio_text))
+            jobs.append((spec, key, anim, poster_frame(anim, lead + extra[spec]), audio_text, idle))
 
     rendered = 0
     log = out / PROGRESS
@@ -301,10 +304,10 @@ def build_stimuli(design_path: str | Path, out_dir: str | Path, workers: int | N
         try:
             while todo or pending:
                 while todo and len(pending) < window:
-                    spec, key, a, poster, audio = todo.pop(0)
+                    spec, key, a, poster, audio, idle = todo.pop(0)
                     fut = ex.submit(render_job, key, np.asarray(a.rotations),
                                     np.asarray(a.root_positions), fps, settings, camera, poster,
-                                    str(cache.root), audio)
+                                    str(cache.root), audio, idle)
                     pending[fut] = spec
                 done, _ = wait(pending, return_when=FIRST_COMPLETED)
                 for fut in done:
@@ -367,6 +370,15 @@ def _perceptibility(design: Design, manifest: dict[str, Any], clips: dict[ClipSp
             warnings.append(f"pair {p.id}: barely perceptible: {figures['changed_fraction']:.3f} "
                             f"of the figure's pixels change (threshold {least:g} for {p.dimension})")
     return warnings
+
+
+def idle_seed(design: Design, spec: ClipSpec) -> str | None:
+    """The character's idle-life seed of a clip: the design's seed and the clip's base, so that
+    both clips of every pair blink and breathe identically; None for the mannequin (no idle
+    life, and its cache keys stay as they were)."""
+    if design.render.avatar != "character":
+        return None
+    return f"{design.seed}/{spec.base}"
 
 
 def _speech_words(anim: Animation, offset: float) -> list[list[Any]] | None:
@@ -462,6 +474,7 @@ def _manifest(design: Design, clips: dict[ClipSpec, dict[str, Any]], pairs: list
         "created": datetime.now(UTC).isoformat(timespec="seconds"),
         "software": {"gesturelab": _version(), "stimuli": STIMULI_VERSION},
         "profile": design.profile, "scheme": design.scheme, "seed": design.seed,
+        "avatar": _avatar_record(settings.avatar),
         "checks_config": {"margin": checks.margin, "tolerance": checks.tolerance,
                           "tolerances": dict(checks.tolerances),
                           "exempt_others": list(checks.exempt_others),
@@ -473,6 +486,19 @@ def _manifest(design: Design, clips: dict[ClipSpec, dict[str, Any]], pairs: list
         # pairs not listed because they would repeat another pair's clips (Design.reconciled)
         "reconciled": [{"kept": k, "dropped": d} for k, d in design.reconciled()],
     }
+
+
+def _avatar_record(avatar: str) -> dict[str, Any]:
+    """Which avatar the clips show and the version of its geometry (and assets, for the
+    character): the same strings that enter every clip's cache key."""
+    from .render import avatar_identity
+
+    rec: dict[str, Any] = {"name": avatar, "version": avatar_identity(avatar)}
+    if avatar == "character":
+        from .assets import ASSET_VERSION
+
+        rec["assets"] = ASSET_VERSION
+    return rec
 
 
 def _condition_record(c: Condition) -> dict[str, Any]:

@@ -32,7 +32,7 @@ from .paradigms import (
     rating_sets,
 )
 from .perceptibility import PERCEPTIBILITY
-from .render import RENDER_SPEC, RenderSettings
+from .render import AVATARS, RENDER_SPEC, RenderSettings
 
 SCHEMES = ("neutral_vs_modified", "low_vs_high")
 
@@ -362,6 +362,8 @@ DESIGN = Table({
     "render": RENDER,
     "checks": CHECKS,
     "bases": list_of(BASE, REQUIRED, min_len=1),
+    "avatar": choice(AVATARS, "mannequin",
+                     doc="who performs every clip: the mannequin or the character (docs/character.md)"),
     "paradigm": choice(PARADIGM_NAMES, "dimension_choice",
                        doc="what a trial asks; the paradigms are described in docs/design-format.md"),
     "conditions": list_of(CONDITION, [], doc="[[conditions]]: the systems a preference or rating design compares"),
@@ -393,6 +395,8 @@ def _build(v: dict[str, Any], doc: TomlDoc, path: Path) -> Design:
     rt = v["render"]
     render_kw: dict[str, Any] = {k: tuple(x) if isinstance(x, list) else x
                                  for k, x in rt.items() if k in RENDER_SPEC.fields}
+    # The avatar is a factor of the study (one per design): every clip of the set shows it.
+    render_kw["avatar"] = v["avatar"]
     settings = RenderSettings(**render_kw)
     ct = v["checks"]
     checks = CheckSettings(ct["margin"], ct["tolerance"], tuple(ct["tolerances"].items()),

@@ -1,4 +1,4 @@
-"""Offscreen rendering of the posed mannequin with pyrender (EGL, OSMesa fallback).
+"""Offscreen rendering of the posed avatar (mannequin or character) with pyrender (EGL, OSMesa fallback).
 
 Why these choices:
 - ``PYOPENGL_PLATFORM`` must be set before PyOpenGL is first imported, so it is set here, at import
@@ -64,6 +64,10 @@ from .avatar import avatar_digest, joint_meshes, joint_poses  # noqa: E402
 
 HAND_REACH = 0.20  # m from the wrist to the farthest fingertip, with a little slack
 BODY_BOX = ((-0.26, -0.16, -0.20), (0.26, 0.92, 0.16))  # trunk, head, hanging hands at rest
+# The character: crown at 0.99 m above the root; frame down to above the knees (-0.41 m), which
+# with the frame's height set by the raised hands keeps the figure >= 3/4 of the frame height.
+BODY_BOXES = {"mannequin": BODY_BOX, "character": ((-0.26, -0.27, -0.20), (0.26, 1.00, 0.16))}
+AVATARS = tuple(BODY_BOXES)
 
 
 def _even(v: int) -> str | None:
@@ -103,9 +107,14 @@ class RenderSettings:
     margin: float = _render_default("margin")
     supersample: int = _render_default("supersample")
     crf: int = _render_default("crf")
+    avatar: str = "mannequin"  # mannequin | character (stimuli.character); a design's top level
 
     def __post_init__(self) -> None:
+        if self.avatar not in AVATARS:
+            raise RenderSettingsError(
+                f"avatar must be one of {', '.join(AVATARS)}, got {self.avatar!r}")
         values = asdict(self)
+        del values["avatar"]
         if isinstance(values["background"], tuple):
             values["background"] = list(values["background"])
         checked = RENDER_SPEC.parse(values, TomlDoc({}, None, None), ("render",), RenderSettingsError)
@@ -113,7 +122,12 @@ class RenderSettings:
         object.__setattr__(self, "background", bg if len(bg) == 4 else (*bg, 1.0))
 
     def key(self) -> str:
-        return json.dumps(asdict(self), sort_keys=True)
+        """JSON of every field; the default avatar is left out so that mannequin clips keep the
+        keys they had before the avatar became a setting."""
+        d = asdict(self)
+        if d["avatar"] == "mannequin":
+            del d["avatar"]
+        return json.dumps(d, sort_keys=True)
 
 
 @dataclass(frozen=True)
@@ -209,11 +223,24 @@ def gesture_space_points(framing: Framing) -> np.ndarray:
 
 def frame_camera(settings: RenderSettings, framing: Framing) -> Camera:
     """The one camera for every clip of these settings and framing: fits gesture space + hands +
-    body."""
+    body.
+
+    The mannequin's camera fits the corners of the box around all of them (unchanged: its clips'
+    keys name the camera). The character's fits the points themselves, each wrist position with
+    a hand's reach around it, and the body box: the box's far corners (a raised hand 0.6 m in
+    front and 0.9 m to the side at once) are not reachable, and fitting them left the figure at
+    0.71 of the frame height instead of 3/4 (docs/character.md, "Framing")."""
     wrists = gesture_space_points(framing)
-    lo = np.minimum(wrists.min(axis=0) - HAND_REACH, BODY_BOX[0])
-    hi = np.maximum(wrists.max(axis=0) + HAND_REACH, BODY_BOX[1])
+    body = BODY_BOXES[settings.avatar]
+    lo = np.minimum(wrists.min(axis=0) - HAND_REACH, body[0])
+    hi = np.maximum(wrists.max(axis=0) + HAND_REACH, body[1])
     corners = np.array(np.meshgrid(*zip(lo, hi, strict=True), indexing="ij")).reshape(3, -1).T
+    if settings.avatar != "mannequin":
+        body_corners = np.array(np.meshgrid(*zip(body[0], body[1], strict=True),
+                                            indexing="ij")).reshape(3, -1).T
+        corners = np.vstack([(wrists[:, None, :] + _reach_offsets()[None]).reshape(-1, 3),
+                             body_corners])
+        lo, hi = corners.min(axis=0), corners.max(axis=0)
     cx, cy = (lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0
     aspect = settings.width / settings.height
     yfov = math.radians(settings.yfov_deg)
@@ -224,6 +251,13 @@ def frame_camera(settings: RenderSettings, framing: Framing) -> Camera:
     return Camera(yfov, aspect, (float(cx), float(cy)), distance,
                   ((float(lo[0]), float(lo[1]), float(lo[2])),
                    (float(hi[0]), float(hi[1]), float(hi[2]))))
+
+
+def _reach_offsets() -> np.ndarray:
+    """(26, 3) offsets of length HAND_REACH: the directions of a 3x3x3 grid around a wrist."""
+    d = np.array([(x, y, z) for x in (-1, 0, 1) for y in (-1, 0, 1) for z in (-1, 0, 1)
+                  if (x, y, z) != (0, 0, 0)], dtype=float)
+    return d / np.linalg.norm(d, axis=1, keepdims=True) * HAND_REACH
 
 
 # ---------------------------------------------------------------- renderer (one per process)
@@ -266,7 +300,7 @@ class AvatarScene:
         self.settings = settings
         self.camera = camera
         scene = pyrender.Scene(bg_color=np.array(settings.background, dtype=float),
-                               ambient_light=np.array([0.30, 0.30, 0.32], dtype=float))
+                               ambient_light=np.array(AMBIENT, dtype=float))
         self.nodes = []
         idx = []
         for jm in joint_meshes():
@@ -279,13 +313,7 @@ class AvatarScene:
             self.nodes.append(scene.add(pyrender.Mesh(primitives=prims), name=jm.joint))
             idx.append(jm.index)
         self.indices = np.array(idx)
-        cam = pyrender.PerspectiveCamera(yfov=self.camera.yfov, aspectRatio=self.camera.aspect,
-                                         znear=0.05, zfar=20.0)
-        scene.add(cam, pose=self.camera.pose)
-        for direction, intensity in (((-0.4, 0.5, 1.0), 2.4), ((0.6, 0.2, 0.8), 0.9),
-                                     ((0.0, 0.6, -1.0), 0.6)):
-            scene.add(pyrender.DirectionalLight(color=np.ones(3), intensity=intensity),
-                      pose=_look_along(-np.array(direction, dtype=float)))
+        _add_camera_and_lights(scene, camera)
         self.scene = scene
 
     def pose(self, positions: np.ndarray, rotations: np.ndarray) -> None:
@@ -296,14 +324,118 @@ class AvatarScene:
 
     def render(self) -> np.ndarray:
         """(H, W, 3) uint8 of the current pose."""
-        s = self.settings
-        k = s.supersample
-        with _LOCK:
-            r = get_renderer(s.width * k, s.height * k)
-            colour, _ = r.render(self.scene)
-        if k > 1:
-            colour = colour.reshape(s.height, k, s.width, k, 3).mean(axis=(1, 3)).astype(np.uint8)
-        return np.ascontiguousarray(colour)
+        return _render_scene(self.scene, self.settings)
+
+
+def _add_camera_and_lights(scene: Any, camera: Camera) -> None:
+    """The fixed camera and the three directional lights every avatar is lit with."""
+    import pyrender
+
+    cam = pyrender.PerspectiveCamera(yfov=camera.yfov, aspectRatio=camera.aspect, znear=0.05,
+                                     zfar=20.0)
+    scene.add(cam, pose=camera.pose)
+    for direction, intensity in LIGHTS:
+        scene.add(pyrender.DirectionalLight(color=np.ones(3), intensity=intensity),
+                  pose=_look_along(-np.array(direction, dtype=float)))
+
+
+# (direction toward the light, intensity) of the three directional lights; ambient light
+LIGHTS = (((-0.4, 0.5, 1.0), 2.4), ((0.6, 0.2, 0.8), 0.9), ((0.0, 0.6, -1.0), 0.6))
+AMBIENT = (0.30, 0.30, 0.32)
+
+
+def _render_scene(scene: Any, settings: RenderSettings, flat: bool = False) -> np.ndarray:
+    """(H, W, 3) uint8 of ``scene`` with the process's renderer (supersampled if asked);
+    ``flat``: unlit vertex colours (the character shades its vertices itself)."""
+    import pyrender
+
+    k = settings.supersample
+    flags = pyrender.RenderFlags.FLAT if flat else pyrender.RenderFlags.NONE
+    with _LOCK:
+        r = get_renderer(settings.width * k, settings.height * k)
+        colour, _ = r.render(scene, flags=flags)
+    if k > 1:
+        colour = colour.reshape(settings.height, k, settings.width, k, 3).mean(
+            axis=(1, 3)).astype(np.uint8)
+    return np.ascontiguousarray(colour)
+
+
+class CharacterScene:
+    """A pyrender scene holding the character as ONE mesh; ``pose`` re-skins and shades it in
+    numpy and overwrites its vertex buffer in place (no new GL objects per frame).
+
+    Why shaded in numpy and drawn unlit: on Mesa's llvmpipe, pyrender's per-pixel PBR shader
+    costs more than everything else in a frame (7.6 k triangles at 320x240: ~12 ms lit vs ~5 ms
+    unlit). The same three lights and ambient, the same Lambert term with pyrender's dielectric
+    factors and its 1/2.2 output gamma, evaluated per vertex (Gouraud): at stimulus sizes a
+    vertex is about a pixel, so it looks the same (docs/character.md)."""
+
+    def __init__(self, settings: RenderSettings, camera: Camera) -> None:
+        import pyrender
+
+        from .character import load_character
+
+        self.settings = settings
+        self.camera = camera
+        self.model = load_character()
+        m = self.model
+        scene = pyrender.Scene(bg_color=np.array(settings.background, dtype=float),
+                               ambient_light=np.array(AMBIENT, dtype=float))
+        mat = pyrender.MetallicRoughnessMaterial(baseColorFactor=np.ones(4), metallicFactor=0.0,
+                                                 roughnessFactor=0.8)
+        self._albedo = np.asarray(m.colours[:, :3], dtype=np.float32)
+        self._alpha = np.asarray(m.colours[:, 3:], dtype=np.float32)
+        self.primitive = pyrender.Primitive(positions=m.rest, normals=m.normals,
+                                            color_0=self._shade(m.normals), indices=m.faces,
+                                            material=mat)
+        scene.add(pyrender.Mesh(primitives=[self.primitive]), name="character")
+        _add_camera_and_lights(scene, camera)
+        self.scene = scene
+        self._layout_checked = False
+
+    def _shade(self, normals: np.ndarray) -> np.ndarray:
+        """(V, 4) lit vertex colours: ambient + Lambert of every light, then gamma 1/2.2."""
+        dirs = np.array([d for d, _ in LIGHTS], dtype=np.float32)
+        dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+        gain = np.array([i for _, i in LIGHTS], dtype=np.float32) * (0.96 * 0.96 / np.pi)
+        lambert = np.clip(normals @ dirs.T, 0.0, 1.0) @ gain  # (V,)
+        lit = self._albedo * (lambert[:, None] + np.array(AMBIENT, dtype=np.float32))
+        rgb = np.power(np.clip(lit, 0.0, 1.0), 1.0 / 2.2)
+        return np.hstack([rgb, self._alpha]).astype(np.float32)
+
+    def pose(self, positions: np.ndarray, rotations: np.ndarray,
+             face: dict[str, float] | None = None) -> None:
+        """Skin and shade the mesh for one frame ((J, 3) positions, (J, 3, 3) rotations, face
+        units)."""
+        verts, normals = self.model.skin(positions, rotations, face)
+        colours = self._shade(normals)
+        p = self.primitive
+        # Kept on the primitive too: pyrender re-uploads from these if it drops the buffers.
+        p.positions = verts
+        p.normals = normals
+        p.color_0 = colours
+        if p._vaid is not None and p._buffers:  # already on the GPU: overwrite its vertex buffer
+            from OpenGL import GL
+
+            data = np.ascontiguousarray(np.hstack([p.positions, p.normals, colours]),
+                                        dtype=np.float32)
+            with _LOCK:
+                r = _RENDERER.get("r")
+                if r is not None:
+                    r._platform.make_current()
+                GL.glBindBuffer(GL.GL_ARRAY_BUFFER, p._buffers[0])
+                if not self._layout_checked:  # pyrender internals: positions|normals|colour_0
+                    size = int(GL.glGetBufferParameteriv(GL.GL_ARRAY_BUFFER, GL.GL_BUFFER_SIZE))
+                    if size != data.nbytes:
+                        raise RuntimeError(
+                            f"pyrender's vertex buffer holds {size} bytes, not the {data.nbytes} "
+                            "of interleaved positions, normals and colours this renderer writes; "
+                            "its layout changed (stimuli/render.py, CharacterScene.pose)")
+                    self._layout_checked = True
+                GL.glBufferSubData(GL.GL_ARRAY_BUFFER, 0, data.nbytes, data)
+
+    def render(self) -> np.ndarray:
+        return _render_scene(self.scene, self.settings, flat=True)
 
 
 def _look_along(direction: np.ndarray) -> np.ndarray:
@@ -318,38 +450,82 @@ def _look_along(direction: np.ndarray) -> np.ndarray:
     return p
 
 
-_SCENES: dict[str, AvatarScene] = {}
+_SCENES: dict[str, AvatarScene | CharacterScene] = {}
 
 
-def scene_for(settings: RenderSettings, camera: Camera) -> AvatarScene:
+def scene_for(settings: RenderSettings, camera: Camera) -> AvatarScene | CharacterScene:
     """Scenes are cached per settings and camera so a worker builds the meshes once for all its
     clips."""
     key = settings.key() + camera.fingerprint()
     if key not in _SCENES:
-        _SCENES[key] = AvatarScene(settings, camera)
+        cls = CharacterScene if settings.avatar == "character" else AvatarScene
+        _SCENES[key] = cls(settings, camera)
     return _SCENES[key]
 
 
-def render_frames(anim: Animation, settings: RenderSettings, camera: Camera) -> Iterator[np.ndarray]:
-    """Yield one RGB frame per animation frame."""
+def posed_frames(anim: Animation, avatar: str) -> tuple[np.ndarray, np.ndarray]:
+    """The joint frames an avatar is posed with: the animation's own for the mannequin; for the
+    character, with its retargeting corrections (stimuli.character.retargeted_frames)."""
+    if avatar == "character":
+        from .character import retargeted_frames
+
+        return retargeted_frames(anim)
+    return anim.global_positions, anim.global_rotations
+
+
+def render_frames(anim: Animation, settings: RenderSettings, camera: Camera,
+                  idle_seed: str | None = None,
+                  words: list[list[Any]] | None = None) -> Iterator[np.ndarray]:
+    """Yield one RGB frame per animation frame.
+
+    Character only: ``idle_seed`` adds blinks and breathing, a function of the seed and the
+    clip's length (stimuli.character.idle_life; the build seeds it per base), and ``words``
+    ((text, start, end) in clip time, the speech track's) open the jaw syllable by syllable."""
     scene = scene_for(settings, camera)
-    pos, rot = anim.global_positions, anim.global_rotations
+    faces: list[dict[str, float] | None] = [None] * anim.n_frames
+    if isinstance(scene, CharacterScene) and (idle_seed is not None or words):
+        from .character import idle_life, jaw_track, with_breathing
+
+        blink = np.zeros(anim.n_frames)
+        if idle_seed is not None:
+            idle = idle_life(anim.n_frames, anim.fps, idle_seed)
+            anim = with_breathing(anim, idle)
+            blink = idle.blink
+        jaw = jaw_track(anim.n_frames, anim.fps, words)
+        faces = [{k: float(v) for k, v in (("eyeBlinkLeft", b), ("eyeBlinkRight", b),
+                                            ("jawOpen", j)) if v > 0} or None
+                 for b, j in zip(blink, jaw, strict=True)]
+    pos, rot = posed_frames(anim, settings.avatar)
     for t in range(anim.n_frames):
-        scene.pose(pos[t], rot[t])
+        if isinstance(scene, CharacterScene):
+            scene.pose(pos[t], rot[t], faces[t])
+        else:
+            scene.pose(pos[t], rot[t])
         yield scene.render()
 
 
 def render_still(anim: Animation, settings: RenderSettings, camera: Camera,
                  frame: int = 0) -> np.ndarray:
     scene = scene_for(settings, camera)
-    scene.pose(anim.global_positions[frame], anim.global_rotations[frame])
+    pos, rot = posed_frames(anim, settings.avatar)
+    scene.pose(pos[frame], rot[frame])
     return scene.render()
 
 
-def render_identity() -> dict[str, str]:
+def avatar_identity(avatar: str = "mannequin") -> str:
+    """The avatar's version string: the mannequin's geometry digest, or the character's code and
+    asset versions (stimuli.character.character_digest)."""
+    if avatar == "character":
+        from .character import character_digest
+
+        return character_digest()
+    return avatar_digest()
+
+
+def render_identity(avatar: str = "mannequin") -> dict[str, str]:
     """What besides settings determines pixels: avatar and renderer versions (cache key part)."""
     try:
         from pyrender.version import __version__ as pv
     except Exception:  # pragma: no cover
         pv = "unknown"
-    return {"avatar": avatar_digest(), "pyrender": str(pv)}
+    return {"avatar": avatar_identity(avatar), "pyrender": str(pv)}
