@@ -7,6 +7,7 @@ key formula of that time (no framing part)."""
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 from pathlib import Path
@@ -48,9 +49,13 @@ def _old_key(anim, settings: RenderSettings) -> str:  # type: ignore[no-untyped-
     return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()
 
 
-@pytest.mark.parametrize("path", DESIGNS, ids=lambda p: p.stem)
+@pytest.mark.parametrize("path", [p for p in DESIGNS if load_design(p).paradigm == "dimension_choice"],
+                         ids=lambda p: p.stem)
 def test_shipped_designs_keep_their_camera_and_cache_keys(path: Path) -> None:
+    """With the mannequin (one setting away: the shipped designs now use the character), a
+    shipped study-1 design keeps the camera and cache keys it had before framing read the profile."""
     design = load_design(path)
+    design = dataclasses.replace(design, render=dataclasses.replace(design.render, avatar="mannequin"))
     profile = load_profile(design.profile)
     # the literals the renderer used to hold are exactly what this design's profile holds
     assert profile.spatial.expand == (1.3, 0.6, 0.25)
