@@ -145,6 +145,20 @@ def _as_text(s: pd.Series) -> pd.Series:
     return s.astype("string").fillna("").str.strip().astype(object)
 
 
+def read_csv_text(source: str | Path) -> tuple[str, pd.DataFrame, np.ndarray]:
+    """(name, every cell as text, the CSV line of each row) of an export file; a missing or
+    unreadable file is a ResponseDataError. Shared by the loaders of every paradigm's table."""
+    path = Path(source)
+    name = str(path)
+    if not path.is_file():
+        raise ResponseDataError(name, None, [], "file not found")
+    try:
+        raw = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True)
+    except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as exc:
+        raise ResponseDataError(name, None, [], f"not a readable CSV file: {exc}") from None
+    return name, raw, np.arange(len(raw), dtype=object) + 2  # line 1 is the header
+
+
 def load_responses(source: str | Path | pd.DataFrame) -> pd.DataFrame:
     """Read and validate a responses export (CSV path or DataFrame) into a tidy frame.
 
@@ -162,15 +176,7 @@ def load_responses(source: str | Path | pd.DataFrame) -> pd.DataFrame:
         if "://" in str(source):
             raise ResponseDataError(str(source), None, [], "a database URL: the analysis reads exports only; use "
                                     "`gesturelab analyze URL` or pass study_app.export.export_dataframe(URL)")
-        path = Path(source)
-        name = str(path)
-        if not path.is_file():
-            raise ResponseDataError(name, None, [], "file not found")
-        try:
-            raw = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True)
-        except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as exc:
-            raise ResponseDataError(name, None, [], f"not a readable CSV file: {exc}") from None
-        labels = np.arange(len(raw), dtype=object) + 2
+        name, raw, labels = read_csv_text(source)
         for col in TEXT_COLUMNS:  # only text: numbers such as -1 were never prefixed
             if col in raw.columns:
                 raw[col] = raw[col].map(_unneutralise)

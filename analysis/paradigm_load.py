@@ -18,7 +18,7 @@ import pandas as pd
 
 from common.vocabulary import PARADIGMS
 
-from .load import KINDS, ResponseDataError, _Checker, _unneutralise
+from .load import KINDS, ResponseDataError, _Checker, _unneutralise, read_csv_text
 
 COMMON_COLUMNS: tuple[str, ...] = (
     "participant_id", "block", "paradigm", "trial_index", "trial_set_id", "base", "kind", "rt_ms",
@@ -71,15 +71,7 @@ def _read(source: str | Path | pd.DataFrame, paradigm: str) -> _Checker:
         raw = source.copy()
         labels = np.asarray(raw.index.tolist(), dtype=object)
     else:
-        path = Path(source)
-        name = str(path)
-        if not path.is_file():
-            raise ResponseDataError(name, None, [], "file not found")
-        try:
-            raw = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True)
-        except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as exc:
-            raise ResponseDataError(name, None, [], f"not a readable CSV file: {exc}") from None
-        labels = np.arange(len(raw), dtype=object) + 2
+        name, raw, labels = read_csv_text(source)
         raw = raw.apply(lambda col: col.map(_unneutralise))
     columns = _TABLES[paradigm]
     for col in OPTIONAL[paradigm]:
