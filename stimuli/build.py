@@ -184,6 +184,7 @@ def poster_frame(anim: Animation, lead_frames: int) -> int:
 
 
 # ------------------------------------------------------------------------------- render job
+AUDIO_OVERRUN_S = 0.5
 def render_job(key: str, rotations: np.ndarray, root_positions: np.ndarray, fps: float,
                settings: RenderSettings, camera: Camera, poster: int, cache_root: str,
                audio_text: Any = None, idle_seed: str | None = None) -> dict[str, Any]:
@@ -197,16 +198,19 @@ def render_job(key: str, rotations: np.ndarray, root_positions: np.ndarray, fps:
     mp4, png, meta = cache.paths(key)
     mp4.parent.mkdir(parents=True, exist_ok=True)
     audio = None
+    # the track runs a little past the last frame: the encoder stops at the shorter stream
+    # (-shortest), and an audio stream that ended a few ms early (AAC frames) cost the last frame
+    track_s = anim.n_frames / fps + AUDIO_OVERRUN_S
     if isinstance(audio_text, dict) and "festival" in audio_text:
         # Festival is deterministic per voice and text: the parent's timing, this worker's audio
         from .festival import speak, write_track
 
         speech = speak([w[0] for w in audio_text["words"]], audio_text["festival"])
-        audio = write_track(speech, audio_text["offset"], anim.n_frames / fps, mp4.with_suffix(".wav"))
+        audio = write_track(speech, audio_text["offset"], track_s, mp4.with_suffix(".wav"))
     elif audio_text:
         from .speech import speech_track
 
-        audio = speech_track(audio_text, anim.n_frames / fps, mp4.with_suffix(".wav"))
+        audio = speech_track(audio_text, track_s, mp4.with_suffix(".wav"))
     poster_img: list[np.ndarray] = []
 
     def frames() -> Any:

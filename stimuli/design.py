@@ -245,11 +245,15 @@ class Design:
         `counterbalance` lists every pair reversed; the study app chooses the order a pair is
         shown in, per participant, so one pair is kept (docs/design-format.md, "Pairs").
         """
+        if self.paradigm != "dimension_choice":
+            return []
         return [x for b in self.bases for x in self._test_pairs(b, dropped=True)]
 
     def warnings(self) -> list[str]:
         """Problems that do not stop a build but that a reviewer would object to."""
-        out = []
+        out: list[str] = []
+        if self.paradigm != "dimension_choice":  # the rest is about study 1's pairs and examples
+            return out
         held_out = {b.id for b in self.bases if b.practice_only}
         if not self.example_bases:
             out.append("no example_bases: the study's instructions will show no worked examples "

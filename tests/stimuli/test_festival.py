@@ -92,6 +92,7 @@ utterance = "{ROOT / 'examples' / 'utterances' / 'greeting.xml'}"
     report = build_stimuli(write_design(tmp_path / "t.toml", body), tmp_path / "out", workers=1,
                            progress=False)
     m = json.loads((tmp_path / "out" / "manifest.json").read_text())
+    assert report.passed, report.check.lines() if report.check else ""  # every frame is in the file
     assert not [w for w in report.warnings if "Festival" in w]
     clips = {c["id"]: c for c in m["clips"]}
     pair = next(p for p in m["pairs"] if p["kind"] == "test")

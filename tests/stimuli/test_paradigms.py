@@ -87,6 +87,7 @@ def test_intent_ranking_sets_hold_label_generic_and_mismatch(tmp_path: Path) -> 
     assert first.clips[1].clip.values() == {"oac": 1.0, "spc": 0.0, "tmp": 0.0, "flt": 0.0,
                                             "pwr": 0.0, "rep": 0.0}
     assert d.pairs() == []  # no dimension pairs in a set-based design
+    assert d.reconciled() == [] and d.warnings() == []  # nor study 1's reconciliation and advice
     assert len(d.clips()) == 6  # 2 bases x (2 presets + generic)
 
 
