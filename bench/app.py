@@ -328,8 +328,10 @@ def main() -> None:
     stim = make_stimuli(tmp / "stimuli")
     db = args.db or f"sqlite:///{tmp / 'bench.db'}"
     cfg = tmp / "study.toml"
+    # every simulated participant joins from loopback: the join limit per address (50 a day by
+    # default, issue 10) would refuse all but the first 50
     cfg.write_text('[study]\nname = "bench"\ntarget_participants = 1000000\npractice_trials = 1\n'
-                   "catch_trials = 2\nattention_trials = 1\n")
+                   "catch_trials = 2\nattention_trials = 1\nmax_joins_per_address = 0\n")
     host, port = "127.0.0.1", free_port()
     url = f"http://{host}:{port}"
     code = ("import runpy; serve = runpy.run_path(" + repr(__file__) + ")['serve']; "
