@@ -18,7 +18,9 @@ import numpy as np
 import pandas as pd
 from scipy.stats import spearmanr
 
-FIGURES = ("changed_fraction", "image_diff", "wrist_speed_diff", "hand_size_change")
+from common.vocabulary import PERCEPTIBILITY_FIGURES
+
+FIGURES = PERCEPTIBILITY_FIGURES
 PAIR_COLUMNS = ("pair_id", "dimension", *FIGURES)
 
 

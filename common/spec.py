@@ -41,9 +41,10 @@ _KIND_WORDS = {"str": "text", "int": "an integer", "float": "a number", "bool": 
 
 
 def _fmt(v: Any) -> str:
-    if isinstance(v, float) and v.is_integer() and abs(v) < 1e15:
+    """A bound or a choice as a message shows it: 0.5, 1 (not 1.0), 'text'."""
+    if isinstance(v, float):
         return f"{v:g}"
-    return f"{v:g}" if isinstance(v, float) else repr(v) if isinstance(v, str) else str(v)
+    return repr(v) if isinstance(v, str) else str(v)
 
 
 @dataclass(frozen=True)

@@ -53,6 +53,12 @@ SET_ROLES: tuple[str, ...] = ("label", "generic", "mismatch", "condition", "refe
 presets; a compared condition, the hidden reference and an anchor in preference and rating."""
 
 
+PERCEPTIBILITY_FIGURES: tuple[str, ...] = (
+    "changed_fraction", "image_diff", "wrist_speed_diff", "hand_size_change")
+"""What the stimulus build measures of a pair's visible difference (stimuli/perceptibility.py), as
+the manifest, `gesturelab stimuli pairs` and the analysis name them."""
+
+
 def n_options(n_dimensions: int = len(DIMENSIONS), no_difference: bool = True) -> int:
     """Answer options of a dimension-choice trial: a "more" and a "less" per dimension, plus
     "no difference" where the study offers it (13 for the paper's six dimensions)."""

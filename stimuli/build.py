@@ -184,7 +184,6 @@ def poster_frame(anim: Animation, lead_frames: int) -> int:
 
 
 # ------------------------------------------------------------------------------- render job
-AUDIO_OVERRUN_S = 0.5
 def render_job(key: str, rotations: np.ndarray, root_positions: np.ndarray, fps: float,
                settings: RenderSettings, camera: Camera, poster: int, cache_root: str,
                audio_text: Any = None, idle_seed: str | None = None) -> dict[str, Any]:
@@ -198,9 +197,7 @@ def render_job(key: str, rotations: np.ndarray, root_positions: np.ndarray, fps:
     mp4, png, meta = cache.paths(key)
     mp4.parent.mkdir(parents=True, exist_ok=True)
     audio = None
-    # the track runs a little past the last frame: the encoder stops at the shorter stream
-    # (-shortest), and an audio stream that ended a few ms early (AAC frames) cost the last frame
-    track_s = anim.n_frames / fps + AUDIO_OVERRUN_S
+    track_s = anim.n_frames / fps
     if isinstance(audio_text, dict) and "festival" in audio_text:
         # Festival is deterministic per voice and text: the parent's timing, this worker's audio
         from .festival import speak, write_track

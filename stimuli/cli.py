@@ -12,6 +12,8 @@ from typing import Any
 
 import click
 
+from common.vocabulary import PERCEPTIBILITY_FIGURES
+
 
 @click.group("stimuli")
 def stimuli() -> None:
@@ -90,8 +92,7 @@ def check(out_dir: Path, mark: bool) -> None:
 
 
 PAIR_TABLE_COLUMNS = ("pair_id", "base", "kind", "dimension", "direction", "magnitude",
-                      "check_passed", "changed_fraction", "image_diff", "wrist_speed_diff",
-                      "hand_size_change", "perceptible")
+                      "check_passed", *PERCEPTIBILITY_FIGURES, "perceptible")
 """`gesturelab stimuli pairs`: one row per pair, for relating recognition to perceptibility
 (`gesturelab analyze EXPORT --pairs PAIRS.csv`)."""
 
@@ -105,9 +106,7 @@ def pair_rows(manifest: dict[str, Any]) -> list[dict[str, Any]]:
         rows.append({"pair_id": p["id"], "base": p.get("base", ""), "kind": p.get("kind", ""),
                      "dimension": p.get("dimension") or "", "direction": p.get("direction"),
                      "magnitude": p.get("magnitude"), "check_passed": check.get("passed"),
-                     "changed_fraction": q.get("changed_fraction"), "image_diff": q.get("image_diff"),
-                     "wrist_speed_diff": q.get("wrist_speed_diff"),
-                     "hand_size_change": q.get("hand_size_change"), "perceptible": q.get("passed")})
+                     **{f: q.get(f) for f in PERCEPTIBILITY_FIGURES}, "perceptible": q.get("passed")})
     return rows
 
 

@@ -15,14 +15,13 @@ from typing import Any, Literal, overload
 from common.errors import InputError
 from common.spec import REQUIRED, Table, choice, flag, integer, list_of, number, text
 from common.tomlfile import TomlDoc, read_toml
-from common.vocabulary import DIMENSION_DEFAULTS, DIMENSION_RANGES, DIMENSIONS
+from common.vocabulary import DIMENSION_DEFAULTS, DIMENSION_RANGES, DIMENSIONS, PARADIGMS
 from synthesis.errors import SynthesisInputError
 from synthesis.expressivity import expressivity_table
 
 from .festival import DEFAULT_VOICE, VOICES
 from .paradigms import (
     CONDITION,
-    PARADIGM_NAMES,
     PARADIGM_TABLES,
     Condition,
     TrialSetSpec,
@@ -176,8 +175,7 @@ class Design:
             return pairwise_preference_sets(bases, self.conditions, self._set_clip)
         return rating_sets(bases, self.conditions, self.settings(), self._set_clip)
 
-    def _set_clip(self, base_id: str, _name: str, values: dict[str, float],
-                  condition: str | None) -> ClipSpec:
+    def _set_clip(self, base_id: str, values: dict[str, float], condition: str | None) -> ClipSpec:
         """A trial-set clip: the base's neutral clip with ``values`` set, made under ``condition``."""
         base = self.base(base_id)
         vals = self._clip(base).values()
@@ -368,7 +366,7 @@ DESIGN = Table({
     "bases": list_of(BASE, REQUIRED, min_len=1),
     "avatar": choice(AVATARS, "mannequin",
                      doc="who performs every clip: the mannequin or the character (docs/character.md)"),
-    "paradigm": choice(PARADIGM_NAMES, "dimension_choice",
+    "paradigm": choice(PARADIGMS, "dimension_choice",
                        doc="what a trial asks; the paradigms are described in docs/design-format.md"),
     "conditions": list_of(CONDITION, [], doc="[[conditions]]: the systems a preference or rating design compares"),
     "perceptibility": PERCEPTIBILITY,
@@ -433,11 +431,11 @@ def _build(v: dict[str, Any], doc: TomlDoc, path: Path) -> Design:
         if v[name] is not None and name != paradigm:
             raise fail(f"[{name}] is the table of paradigm {name!r}, but paradigm = {paradigm!r}",
                        name)
-    paradigm_table = v[paradigm] if paradigm in PARADIGM_TABLES else None
-    if paradigm_table is None and paradigm in PARADIGM_TABLES:
-        paradigm_table = PARADIGM_TABLES[paradigm].parse({}, doc, (paradigm,), DesignError)
+    # the chosen paradigm's table, its defaults where the file has none (dimension_choice: none)
+    paradigm_table: dict[str, Any] = {} if paradigm not in PARADIGM_TABLES else (
+        v[paradigm] or PARADIGM_TABLES[paradigm].parse({}, doc, (paradigm,), DesignError))
     conditions = tuple(_condition(c, i, path, fail) for i, c in enumerate(v["conditions"]))
-    check_paradigm(paradigm, paradigm_table or {}, conditions, fail)
+    check_paradigm(paradigm, paradigm_table, conditions, fail)
 
     design = Design(
         path=str(path), name=v["name"] or path.stem, description=v["description"], seed=v["seed"],
@@ -448,7 +446,7 @@ def _build(v: dict[str, Any], doc: TomlDoc, path: Path) -> Design:
         speech=rt["speech"], tts=rt["tts"], voice=rt["voice"], checks=checks, level_overrides=tuple(overrides),
         example_bases=tuple(ebases), paradigm=paradigm,
         paradigm_settings=tuple((k, tuple(x) if isinstance(x, list) else x)
-                                for k, x in (paradigm_table or {}).items()),
+                                for k, x in paradigm_table.items()),
         conditions=conditions, perceptibility_enabled=v["perceptibility"]["enabled"],
         perceptibility_thresholds=tuple(v["perceptibility"]["thresholds"].items()))
     for b in bases:  # every pair must be realisable with the levels in force

@@ -27,10 +27,8 @@ from itertools import combinations
 from typing import Any
 
 from common.spec import REQUIRED, Table, choice, flag, integer, list_of, text
-from common.vocabulary import DIMENSIONS, PARADIGMS
+from common.vocabulary import DIMENSIONS
 from synthesis.expressivity import expressivity_table
-
-PARADIGM_NAMES = PARADIGMS  # the design file's ``paradigm``
 
 
 @dataclass(frozen=True)
@@ -111,8 +109,8 @@ class TrialSetSpec:
     label: str | None = None  # intent_ranking: the preset whose description is shown
 
 
-ClipFor = Callable[[str, str, dict[str, float], str | None], Any]
-"""(base id, condition name, values overriding the neutral clip, condition or None) -> ClipSpec."""
+ClipFor = Callable[[str, dict[str, float], str | None], Any]
+"""(base id, values overriding the neutral clip, the condition it is made under or None) -> ClipSpec."""
 
 
 def preset_values(name: str) -> dict[str, float]:
@@ -143,10 +141,10 @@ def intent_ranking_sets(bases: Sequence[tuple[str, str]], settings: dict[str, An
         for i, label in enumerate(labels):
             others = [labels[(i + 1 + b + j) % len(labels)] for j in range(len(labels))]
             others = [o for o in dict.fromkeys(others) if o != label][:k]
-            clips = [SetClip("label", label, clip_for(base, label, preset_values(label), None))]
+            clips = [SetClip("label", label, clip_for(base, preset_values(label), None))]
             if settings["generic"]:
-                clips.append(SetClip("generic", "generic", clip_for(base, "generic", {}, None)))
-            clips += [SetClip("mismatch", o, clip_for(base, o, preset_values(o), None)) for o in others]
+                clips.append(SetClip("generic", "generic", clip_for(base, {}, None)))
+            clips += [SetClip("mismatch", o, clip_for(base, preset_values(o), None)) for o in others]
             out.append(TrialSetSpec(f"{base}-{label}", base, kind, "intent_ranking", tuple(clips),
                                     label))
     return out
@@ -158,7 +156,7 @@ def pairwise_preference_sets(bases: Sequence[tuple[str, str]], conditions: Seque
     out = []
     for base, kind in bases:
         for a, b in combinations(conditions, 2):
-            clips = tuple(SetClip("condition", c.name, clip_for(base, c.name, condition_values(c), c.name))
+            clips = tuple(SetClip("condition", c.name, clip_for(base, condition_values(c), c.name))
                           for c in (a, b))
             out.append(TrialSetSpec(f"{base}-{a.name}-vs-{b.name}", base, kind,
                                     "pairwise_preference", clips))
@@ -173,11 +171,11 @@ def rating_sets(bases: Sequence[tuple[str, str]], conditions: Sequence[Condition
     out = []
     for base, kind in bases:
         clips = [SetClip("anchor" if c.name in anchors else "condition", c.name,
-                         clip_for(base, c.name, condition_values(c), c.name)) for c in conditions]
+                         clip_for(base, condition_values(c), c.name)) for c in conditions]
         ref = settings["reference"]
         if ref is not None:
             c = next(c for c in conditions if c.name == ref)
-            clips.append(SetClip("reference", c.name, clip_for(base, c.name, condition_values(c), c.name)))
+            clips.append(SetClip("reference", c.name, clip_for(base, condition_values(c), c.name)))
         out.append(TrialSetSpec(f"{base}-rating", base, kind, "rating", tuple(clips)))
     return out
 

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from common.spec import Table, flag, number
-from common.vocabulary import DIMENSIONS
+from common.vocabulary import DIMENSIONS, PERCEPTIBILITY_FIGURES
 from synthesis.animation import Animation
 
 from .encode import read_frames
@@ -55,7 +55,8 @@ class Perceptibility:
     hand_size_change: float
 
     def as_dict(self) -> dict[str, float]:
-        return {k: round(float(getattr(self, k)), 6) for k in self.__dataclass_fields__}
+        """The figures by their shared names (common.vocabulary.PERCEPTIBILITY_FIGURES)."""
+        return {k: round(float(getattr(self, k)), 6) for k in PERCEPTIBILITY_FIGURES}
 
 
 def figure_mask(frames: list[np.ndarray], background: tuple[float, ...]) -> np.ndarray:
