@@ -13,8 +13,10 @@ Order of work and why:
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
+import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, wait
@@ -336,7 +338,8 @@ def build_stimuli(design_path: str | Path, out_dir: str | Path, workers: int | N
                 bar.close()
 
     manifest = _manifest(design, clips, pairs, cache, out, settings, camera)  # links the clips into out
-    barely = (_perceptibility(design, manifest, clips, pairs, out, camera)
+    barely = (_perceptibility(design, manifest, clips, pairs, out, camera, cache,
+                              workers or default_workers())
               if design.perceptibility_enabled else [])
     report = check_stimuli(out, manifest=manifest)  # before writing: never a manifest unchecked
     for p in manifest["pairs"]:
@@ -353,30 +356,67 @@ def build_stimuli(design_path: str | Path, out_dir: str | Path, workers: int | N
 
 
 def _perceptibility(design: Design, manifest: dict[str, Any], clips: dict[ClipSpec, dict[str, Any]],
-                    pairs: list[PairSpec], out: Path, camera: Camera) -> list[str]:
+                    pairs: list[PairSpec], out: Path, camera: Camera, cache: ClipCache,
+                    workers: int) -> list[str]:
     """Measure every pair with a dimension (stimuli/perceptibility.py) into its manifest record;
-    the warnings name the pairs under their dimension's threshold."""
-    from .perceptibility import FrameCache, measure_pair
+    the warnings name the pairs under their dimension's threshold.
+
+    The figures of a pair depend only on its two clips (their keys hold the motion, the camera
+    and the render settings) and on the measure itself, so they are kept in the clip cache under
+    those: a rebuild with nothing changed measures nothing. The bases are measured on
+    ``workers`` threads, each decoding its base's clips once (decoding runs in ffmpeg and numpy
+    releases the GIL in the pixel arithmetic)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from .perceptibility import MEASURE_VERSION, FrameCache, measure_pair
 
     s = design.render
     thresholds = dict(design.perceptibility_thresholds)
     records = {p["id"]: p for p in manifest["pairs"]}
     files = {c["id"]: out / c["file"] for c in manifest["clips"]}
-    cache = FrameCache()
+    by_base: dict[str, list[PairSpec]] = {}
+    for p in sorted(pairs, key=lambda p: (p.base, p.id)):
+        if p.dimension is not None:
+            by_base.setdefault(p.base, []).append(p)
+
+    def stored(p: PairSpec) -> Path:
+        digest = hashlib.sha256(f"{MEASURE_VERSION}/{clips[p.a]['key']}/{clips[p.b]['key']}"
+                                .encode()).hexdigest()
+        return cache.root / "perceptibility" / digest[:2] / f"{digest}.json"
+
+    def measure_base(group: list[PairSpec]) -> dict[str, dict[str, float]]:
+        frames = FrameCache()  # one base's clips stay decoded
+        found = {}
+        for p in group:
+            path = stored(p)
+            try:
+                found[p.id] = json.loads(path.read_text())
+                continue
+            except (OSError, ValueError):
+                pass
+            rec = records[p.id]
+            figures = measure_pair(files[rec["clip_a"]], files[rec["clip_b"]], clips[p.a]["anim"],
+                                   clips[p.b]["anim"], camera, s.width, s.height, float(s.fps),
+                                   s.background, frames).as_dict()
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_name(f".{path.name}.{os.getpid()}.{threading.get_ident()}")
+            tmp.write_text(json.dumps(figures))
+            os.replace(tmp, path)  # whole or absent, never half written
+            found[p.id] = figures
+        return found
+
+    with ThreadPoolExecutor(max(1, min(workers, len(by_base)))) as pool:
+        measured = {k: v for part in pool.map(measure_base, by_base.values()) for k, v in part.items()}
     warnings = []
-    for p in sorted(pairs, key=lambda p: (p.base, p.id)):  # one base's clips stay decoded
-        if p.dimension is None:
-            continue
-        rec = records[p.id]
-        figures = measure_pair(files[rec["clip_a"]], files[rec["clip_b"]], clips[p.a]["anim"],
-                               clips[p.b]["anim"], camera, s.width, s.height, float(s.fps),
-                               s.background, cache).as_dict()
-        least = thresholds.get(p.dimension, 0.0)
-        rec["perceptibility"] = {**figures, "threshold": least,
-                                 "passed": figures["changed_fraction"] >= least}
-        if figures["changed_fraction"] < least and p.kind != "example":
-            warnings.append(f"pair {p.id}: barely perceptible: {figures['changed_fraction']:.3f} "
-                            f"of the figure's pixels change (threshold {least:g} for {p.dimension})")
+    for group in by_base.values():
+        for p in group:
+            figures = measured[p.id]
+            least = thresholds.get(p.dimension, 0.0)
+            records[p.id]["perceptibility"] = {**figures, "threshold": least,
+                                               "passed": figures["changed_fraction"] >= least}
+            if figures["changed_fraction"] < least and p.kind != "example":
+                warnings.append(f"pair {p.id}: barely perceptible: {figures['changed_fraction']:.3f} "
+                                f"of the figure's pixels change (threshold {least:g} for {p.dimension})")
     return warnings
 
 

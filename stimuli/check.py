@@ -9,6 +9,7 @@ marked ``"check": {"passed": false, "reasons": [...]}`` in the manifest; the stu
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -280,8 +281,11 @@ def check_stimuli(out_dir: str | Path, manifest: dict[str, Any] | None = None,
     m = manifest if manifest is not None else read_manifest(root)
     report = CheckReport()
     clips = {c["id"]: c for c in m["clips"]}
-    for c in m["clips"]:
-        report.clip_problems.extend(check_clip(root, c, deep=deep))
+    # each clip's probe is an ffprobe process (~0.1 s, mostly waiting): a few at a time, the
+    # problems kept in the manifest's clip order
+    with ThreadPoolExecutor(max(1, min(4, len(m["clips"])))) as pool:
+        for problems in pool.map(lambda c: check_clip(root, c, deep=deep), m["clips"]):
+            report.clip_problems.extend(problems)
     claims: dict[str, Any] = {}
     if m.get("profile"):
         from synthesis.profiles import load_profile

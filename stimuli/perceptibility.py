@@ -23,7 +23,6 @@ running the study, and the analysis can relate recognition to them.
 from __future__ import annotations
 
 from collections import OrderedDict
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -38,6 +37,9 @@ from .render import Camera
 
 PIXEL_STEP = 25  # of 255: a change a viewer notices on a flat-shaded figure (about 10 %)
 BACKGROUND_STEP = 24  # of 255 * 3 over the channels: a pixel belongs to the figure
+MEASURE_VERSION = f"1/{PIXEL_STEP}/{BACKGROUND_STEP}"
+"""Names what the figures mean; the build's stored figures (stimuli/build.py) are keyed on it
+with the clips' keys: raise the leading number whenever a measure changes."""
 
 PERCEPTIBILITY = Table({
     "enabled": flag(True, doc="measure every pair after the build"),
@@ -59,31 +61,62 @@ class Perceptibility:
         return {k: round(float(getattr(self, k)), 6) for k in PERCEPTIBILITY_FIGURES}
 
 
+def _background(background: tuple[float, ...]) -> np.ndarray:
+    return np.asarray([round(c * 255) for c in background[:3]], dtype=np.int16)
+
+
+def _channel_max(d: np.ndarray) -> np.ndarray:
+    """Largest of the last axis's three channels (np.maximum of slices: a reduction over a
+    length-3 axis is several times slower in numpy)."""
+    return np.maximum(np.maximum(d[..., 0], d[..., 1]), d[..., 2])
+
+
+def _chunks(n: int, size: int = 32) -> range:
+    return range(0, n, size)
+
+
 def figure_mask(frames: list[np.ndarray], background: tuple[float, ...]) -> np.ndarray:
-    """Pixels that differ from the background colour in some frame."""
-    bg = np.asarray([round(c * 255) for c in background[:3]], dtype=np.int16)
+    """Pixels that differ from the background colour in some frame (by more than
+    ``BACKGROUND_STEP`` summed over the channels)."""
+    bg = _background(background)
     mask = np.zeros(frames[0].shape[:2], dtype=bool)
-    for f in frames:
-        mask |= np.abs(f.astype(np.int16) - bg).sum(axis=2) > BACKGROUND_STEP
+    for i in _chunks(len(frames)):  # a few frames at a time: vectorised, bounded memory
+        f = np.stack(frames[i:i + 32]).astype(np.int16)
+        dist = np.abs(f[..., 0] - bg[0])
+        dist += np.abs(f[..., 1] - bg[1])
+        dist += np.abs(f[..., 2] - bg[2])
+        mask |= (dist > BACKGROUND_STEP).any(axis=0)
     return mask
 
 
-def image_measures(a: list[np.ndarray], b: list[np.ndarray],
-                   background: tuple[float, ...]) -> tuple[float, float]:
-    """(changed_fraction, image_diff) of two clips of equal length (see the module doc)."""
+def image_measures(a: list[np.ndarray], b: list[np.ndarray], background: tuple[float, ...],
+                   masks: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[float, float]:
+    """(changed_fraction, image_diff) of two clips of equal length (see the module doc).
+
+    ``masks`` are the clips' own figure masks over the compared frames when the caller has them
+    (a clip in many pairs: FrameCache.mask); they are computed otherwise."""
     n = min(len(a), len(b))
     if n == 0:
         return 0.0, 0.0
-    mask = figure_mask(a[:n], background) | figure_mask(b[:n], background)
+    ma, mb = masks if masks is not None else (figure_mask(a[:n], background),
+                                              figure_mask(b[:n], background))
+    mask = ma | mb
     area = int(mask.sum())
     if area == 0:
         return 0.0, 0.0
-    changed, diff = 0.0, 0.0
-    for fa, fb in zip(a[:n], b[:n], strict=True):
-        d = np.abs(fa.astype(np.int16) - fb.astype(np.int16))[mask]
-        changed += float((d.max(axis=1) > PIXEL_STEP).mean())
-        diff += float(d.mean()) / 255.0
-    return changed / n, diff / n
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    box = (slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1))  # only the figure's box
+    inside = mask[box]
+    changed, total = 0, 0
+    for i in _chunks(n):
+        fa = np.stack([f[box] for f in a[i:min(i + 32, n)]]).astype(np.int16)
+        fb = np.stack([f[box] for f in b[i:min(i + 32, n)]]).astype(np.int16)
+        d = np.abs(fa - fb)
+        changed += int(np.count_nonzero((_channel_max(d) > PIXEL_STEP) & inside))
+        total += int(d[:, inside].sum(dtype=np.int64))
+    # every frame has the same figure area, so the mean over frames of each frame's share is the
+    # share over all frames (exact in integers)
+    return changed / (area * n), total / (area * 3 * n) / 255.0
 
 
 def _screen(anim: Animation, camera: Camera, joints: list[str], width: int,
@@ -121,7 +154,15 @@ class FrameCache:
 
     def __init__(self, size: int = 4) -> None:
         self._items: OrderedDict[Path, list[np.ndarray]] = OrderedDict()
+        self._masks: dict[tuple[Path, int, tuple[float, ...]], np.ndarray] = {}
         self.size = size
+
+    def mask(self, path: Path, n: int, background: tuple[float, ...]) -> np.ndarray:
+        """The figure mask of a clip's first ``n`` frames, kept for the whole build (small)."""
+        key = (path, n, tuple(background))
+        if key not in self._masks:
+            self._masks[key] = figure_mask(self.frames(path)[:n], background)
+        return self._masks[key]
 
     def frames(self, path: Path) -> list[np.ndarray]:
         if path in self._items:
@@ -138,7 +179,10 @@ def measure_pair(path_a: Path, path_b: Path, anim_a: Animation, anim_b: Animatio
                  camera: Camera, width: int, height: int, fps: float,
                  background: tuple[float, ...], cache: FrameCache | None = None) -> Perceptibility:
     """Every figure of one pair, from its encoded clips and their (padded) animations."""
-    load: Callable[[Path], list[np.ndarray]] = (cache or FrameCache(2)).frames
-    changed, diff = image_measures(load(path_a), load(path_b), background)
+    cache = cache or FrameCache(2)
+    fa, fb = cache.frames(path_a), cache.frames(path_b)
+    n = min(len(fa), len(fb))
+    masks = (cache.mask(path_a, n, background), cache.mask(path_b, n, background)) if n else None
+    changed, diff = image_measures(fa, fb, background, masks)
     speed, hand = motion_measures(anim_a, anim_b, camera, width, height, fps)
     return Perceptibility(changed, diff, speed, hand)
