@@ -8,6 +8,8 @@ docs/reference.md ("The six dimensions").
 
 from __future__ import annotations
 
+from typing import Any
+
 DIMENSIONS: tuple[str, ...] = ("oac", "spc", "tmp", "flt", "pwr", "rep")
 """The six expressivity codes, in the order files, tables and figures list them."""
 
@@ -47,6 +49,35 @@ PARADIGMS: tuple[str, ...] = ("dimension_choice", "intent_ranking", "pairwise_pr
 """What a trial asks: dimension_choice is the paper's study 1 (which dimension changed, which way);
 intent_ranking its study 2 (which clip fits a label); pairwise_preference and rating the formats
 gesture synthesis is evaluated with today (GENEA's pairwise comparison, HEMVIP-style ratings)."""
+
+PARADIGM_DEFAULTS: dict[str, dict[str, Any]] = {
+    "intent_ranking": {"mismatched": 1, "generic": True, "response": "rank", "believability": False,
+                       "question": "Which animation fits the description best?"},
+    "pairwise_preference": {"scale": "5level", "reasons": (),
+                            "question": "Which character's gestures look more natural?"},
+    "rating": {"scale": "slider100", "reference": None, "anchors": (),
+               "question": "How natural do the character's gestures look?"},
+}
+"""Each set paradigm's settings when a design does not give them: the design table
+(stimuli/paradigms.py) declares them with these defaults, and the study app completes a
+manifest's or a stored trial's settings with them (paradigm_settings), so one value cannot be
+two (the app used to repeat them)."""
+
+PARTICIPANT_SETTINGS: dict[str, tuple[str, ...]] = {
+    "intent_ranking": ("response", "believability", "question"),
+    "pairwise_preference": ("question", "scale", "reasons"),
+    "rating": ("question", "scale"),
+}
+"""The settings a participant's page may see: how to answer, never which condition or preset is
+which (intent_ranking's labels and mismatch rule, rating's reference and anchors stay hidden)."""
+
+
+def paradigm_settings(paradigm: str, given: object) -> dict[str, Any]:
+    """``given`` (a manifest's or a stored trial's settings) completed with the paradigm's
+    defaults; a paradigm without settings gets ``given`` as it is."""
+    mine = dict(given) if isinstance(given, dict) else {}
+    return {**PARADIGM_DEFAULTS.get(paradigm, {}), **mine}
+
 
 SET_ROLES: tuple[str, ...] = ("label", "generic", "mismatch", "condition", "reference", "anchor")
 """Roles of a clip in a trial set: intent_ranking's label preset, generic agent and mismatched

@@ -27,7 +27,7 @@ from itertools import combinations
 from typing import Any
 
 from common.spec import REQUIRED, Table, choice, flag, integer, list_of, text
-from common.vocabulary import DIMENSIONS
+from common.vocabulary import DIMENSIONS, PARADIGM_DEFAULTS
 from synthesis.expressivity import expressivity_table
 
 
@@ -57,32 +57,28 @@ CONDITION = Table({
     "expressivity": expressivity_table(),
 }, what="condition key")
 
-_DEFAULT_QUESTIONS = {
-    "intent_ranking": "Which animation fits the description best?",
-    "pairwise_preference": "Which character's gestures look more natural?",
-    "rating": "How natural do the character's gestures look?",
-}
+_D = PARADIGM_DEFAULTS  # one copy of the defaults (common/vocabulary.py)
 PARADIGM_TABLES: dict[str, Table] = {
     "intent_ranking": Table({
         "labels": list_of(text(min_len=1), REQUIRED, min_len=2, unique=True,
                           doc="preset names; each label's trial sets show it against the others"),
-        "mismatched": integer(1, 10, 1, doc="other labels' presets shown in each trial set"),
-        "generic": flag(True, doc="show the generic agent too"),
-        "response": choice(("rank", "best"), "rank"),
-        "believability": flag(False, doc="a 1-7 believability rating per clip"),
-        "question": text(_DEFAULT_QUESTIONS["intent_ranking"], min_len=1, max_len=300),
+        "mismatched": integer(1, 10, _D["intent_ranking"]["mismatched"], doc="other labels' presets shown in each trial set"),
+        "generic": flag(bool(_D["intent_ranking"]["generic"]), doc="show the generic agent too"),
+        "response": choice(("rank", "best"), _D["intent_ranking"]["response"]),
+        "believability": flag(bool(_D["intent_ranking"]["believability"]), doc="a 1-7 believability rating per clip"),
+        "question": text(_D["intent_ranking"]["question"], min_len=1, max_len=300),
     }),
     "pairwise_preference": Table({
-        "question": text(_DEFAULT_QUESTIONS["pairwise_preference"], min_len=1, max_len=300),
-        "scale": choice(("5level", "2afc"), "5level"),
-        "reasons": list_of(text(min_len=1, max_len=80), [], unique=True,
+        "question": text(_D["pairwise_preference"]["question"], min_len=1, max_len=300),
+        "scale": choice(("5level", "2afc"), _D["pairwise_preference"]["scale"]),
+        "reasons": list_of(text(min_len=1, max_len=80), list(_D["pairwise_preference"]["reasons"]), unique=True,
                            doc="optional reasons a participant may tick"),
     }),
     "rating": Table({
-        "question": text(_DEFAULT_QUESTIONS["rating"], min_len=1, max_len=300),
-        "scale": choice(("slider100", "likert5", "likert7"), "slider100"),
-        "reference": text(None, min_len=1, doc="a condition shown once more as a hidden reference"),
-        "anchors": list_of(text(min_len=1), [], unique=True,
+        "question": text(_D["rating"]["question"], min_len=1, max_len=300),
+        "scale": choice(("slider100", "likert5", "likert7"), _D["rating"]["scale"]),
+        "reference": text(_D["rating"]["reference"], min_len=1, doc="a condition shown once more as a hidden reference"),
+        "anchors": list_of(text(min_len=1), list(_D["rating"]["anchors"]), unique=True,
                            doc="conditions shown as anchors (e.g. a deliberately poor system)"),
     }),
 }

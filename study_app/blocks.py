@@ -19,6 +19,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from common.vocabulary import PARTICIPANT_SETTINGS, paradigm_settings
+
 from .assign import PlannedTrial, plan_trials
 from .config import BlockConfig, ConfigError, StudyConfig
 from .manifest import Manifest, SetClip
@@ -53,15 +55,10 @@ class Block:
 
 
 def public_settings(paradigm: str, settings: dict[str, Any]) -> dict[str, Any]:
-    """The paradigm settings a participant's page may see: how to answer, never which condition
-    or preset is which (intent_ranking's label list and mismatch rule, rating's reference and
-    anchors stay on the server)."""
-    keep = {"intent_ranking": ("response", "believability", "question"),
-            "pairwise_preference": ("question", "scale", "reasons"),
-            "rating": ("question", "scale")}[paradigm]
-    defaults = {"response": "rank", "believability": False, "scale": "5level" if paradigm ==
-                "pairwise_preference" else "slider100", "reasons": []}
-    return {k: settings.get(k, defaults.get(k)) for k in keep}
+    """The paradigm settings a participant's page may see (common.vocabulary.PARTICIPANT_SETTINGS:
+    how to answer, never which condition or preset is which), defaults filled in."""
+    full = paradigm_settings(paradigm, settings)
+    return {k: full.get(k) for k in PARTICIPANT_SETTINGS[paradigm]}
 
 
 def resolve_blocks(cfg: StudyConfig, main: Manifest | None,

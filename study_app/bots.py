@@ -16,7 +16,7 @@ from typing import Any
 
 import requests
 
-from common.vocabulary import DIMENSIONS
+from common.vocabulary import DIMENSIONS, paradigm_settings
 
 
 class BotError(RuntimeError):
@@ -66,28 +66,28 @@ def set_answer(rng: random.Random, trial: Mapping[str, Any], oracle: Mapping[str
       higher is smoother) standardised within the trial, plus noise; a preference on the trial's
       scale from the difference, a rating on its scale from the level."""
     n = len(trial["clips"])
-    settings = trial.get("settings") or {}
-    clips = (oracle or {}).get("clips") or [{} for _ in range(n)]
     paradigm = trial["paradigm"]
+    settings = paradigm_settings(paradigm, trial.get("settings"))
+    clips = (oracle or {}).get("clips") or [{} for _ in range(n)]
     if paradigm == "intent_ranking":
         target = next((c.get("expressivity") for c in clips if c.get("role") == "label"), None) or {}
         fit = [-sum((float(c.get("expressivity", {}).get(k, 0.0)) - float(v)) ** 2 for k, v in target.items()) ** 0.5
                for c in clips]
         score = [f + rng.gauss(0.0, SET_NOISE) for f in fit]
         order = sorted(range(n), key=lambda i: -score[i])
-        out: dict[str, Any] = ({"order": order} if settings.get("response", "rank") == "rank" else {"best": order[0]})
-        if settings.get("believability"):
+        out: dict[str, Any] = ({"order": order} if settings["response"] == "rank" else {"best": order[0]})
+        if settings["believability"]:
             out["believability"] = [max(1, min(7, round(5.5 + 1.5 * s))) for s in _z(score) or score]
         return out
     smooth = _z([float(c.get("features", {}).get("sparc", 0.0)) for c in clips])
     score = [v + rng.gauss(0.0, SET_NOISE) for v in smooth]
     if paradigm == "pairwise_preference":
         d = score[1] - score[0]   # > 0: the right clip looks more natural
-        if settings.get("scale", "5level") == "2afc":
+        if settings["scale"] == "2afc":
             return {"choice": 1 if d > 0 else -1}
         choice = -2 if d < -1.0 else -1 if d < -0.3 else 0 if d <= 0.3 else 1 if d <= 1.0 else 2
         return {"choice": choice}
-    scale = settings.get("scale", "slider100")
+    scale = settings["scale"]
     if scale == "slider100":
         return {"ratings": [max(0.0, min(100.0, round(55.0 + 18.0 * v, 1))) for v in score]}
     k = int(str(scale).removeprefix("likert"))

@@ -14,7 +14,7 @@ from functools import cached_property
 from pathlib import Path
 from typing import Any
 
-from common.vocabulary import PARADIGMS, SET_ROLES
+from common.vocabulary import PARADIGMS, SET_ROLES, paradigm_settings
 
 from .config import DIMENSIONS
 
@@ -193,8 +193,8 @@ def load_manifest(stimuli_dir: str | Path) -> Manifest:
     sets = _trial_sets(data.get("trial_sets", []), clips, paradigm, mpath)
     labels = {str(lab.get("name")): str(lab.get("description", ""))
               for lab in data.get("labels", []) if isinstance(lab, dict)}
-    settings = data.get("paradigm_settings") if isinstance(data.get("paradigm_settings"), dict) else {}
-    m = Manifest(root, clips, pairs, reconciled, paradigm, sets, dict(settings or {}), labels)
+    settings = paradigm_settings(paradigm, data.get("paradigm_settings"))  # defaults filled in
+    m = Manifest(root, clips, pairs, reconciled, paradigm, sets, settings, labels)
     object.__setattr__(m, "_keys", {c.key: c for c in clips.values()})
     return m
 

@@ -20,6 +20,8 @@ from typing import Any
 
 import jsonschema
 
+from common.vocabulary import paradigm_settings
+
 from .sets import PlannedSet
 
 PREFERENCE_CHOICES = {"5level": [-2, -1, 0, 1, 2], "2afc": [-1, 1]}
@@ -31,23 +33,24 @@ class SetAnswerError(ValueError):
 
 def answer_schema(paradigm: str, settings: Mapping[str, Any], n_clips: int) -> dict[str, Any]:
     """The JSON Schema of one answer to a trial of ``paradigm`` showing ``n_clips`` clips."""
+    settings = paradigm_settings(paradigm, settings)
     position = {"type": "integer", "minimum": 0, "maximum": n_clips - 1}
     props: dict[str, Any]
     if paradigm == "intent_ranking":
-        if settings.get("response", "rank") == "rank":
+        if settings["response"] == "rank":
             props = {"order": {"type": "array", "items": position, "minItems": n_clips,
                                "maxItems": n_clips, "uniqueItems": True}}
         else:
             props = {"best": position}
-        if settings.get("believability"):
+        if settings["believability"]:
             props["believability"] = {"type": "array", "minItems": n_clips, "maxItems": n_clips,
                                       "items": {"type": "integer", "minimum": 1, "maximum": 7}}
     elif paradigm == "pairwise_preference":
-        props = {"choice": {"enum": PREFERENCE_CHOICES[settings.get("scale", "5level")]},
+        props = {"choice": {"enum": PREFERENCE_CHOICES[settings["scale"]]},
                  "reasons": {"type": "array", "uniqueItems": True,
-                             "items": {"enum": list(settings.get("reasons", []))}}}
+                             "items": {"enum": list(settings["reasons"])}}}
     elif paradigm == "rating":
-        scale = settings.get("scale", "slider100")
+        scale = settings["scale"]
         item = ({"type": "number", "minimum": 0, "maximum": 100} if scale == "slider100" else
                 {"type": "integer", "minimum": 1, "maximum": int(scale.removeprefix("likert"))})
         props = {"ratings": {"type": "array", "items": item, "minItems": n_clips, "maxItems": n_clips}}
@@ -79,9 +82,10 @@ def export_rows(participant_id: str, block: str, t: PlannedSet, paradigm: str,
                 settings: Mapping[str, Any], answer: Mapping[str, Any],
                 rt_ms: int | None = None) -> list[dict[str, Any]]:
     """The rows of one answered trial in the analysis's table for ``paradigm``."""
+    settings = paradigm_settings(paradigm, settings)
     common = _common(participant_id, block, t, paradigm, rt_ms)
     if paradigm == "intent_ranking":
-        response = settings.get("response", "rank")
+        response = settings["response"]
         rank = ({pos: r + 1 for r, pos in enumerate(answer["order"])} if response == "rank" else {})
         best = answer["order"][0] if response == "rank" else answer["best"]
         belief = answer.get("believability")
@@ -93,11 +97,11 @@ def export_rows(participant_id: str, block: str, t: PlannedSet, paradigm: str,
         left, right = t.shown[0], t.shown[1]
         return [{**common, "question": settings["question"], "left_condition": left.condition,
                  "right_condition": right.condition, "left_clip_id": left.clip,
-                 "right_clip_id": right.clip, "scale": settings.get("scale", "5level"),
+                 "right_clip_id": right.clip, "scale": settings["scale"],
                  "choice": answer["choice"], "reasons": ";".join(answer.get("reasons", []))}]
     if paradigm == "rating":
         return [{**common, "clip_id": c.clip, "condition": c.condition, "position": pos,
-                 "scale": settings.get("scale", "slider100"), "rating": answer["ratings"][pos],
+                 "scale": settings["scale"], "rating": answer["ratings"][pos],
                  "is_reference": c.role == "reference", "is_anchor": c.role == "anchor"}
                 for pos, c in enumerate(t.shown)]
     raise ValueError(f"no set answers for paradigm {paradigm!r}")

@@ -98,3 +98,66 @@ def test_measuring_can_be_switched_off_and_thresholds_are_checked(tiny_design: P
     bad = write_design(tmp_path / "bad.toml", tiny_design.read_text() + "\n[perceptibility.thresholds]\nflt = 2\n")
     with pytest.raises(DesignError, match=r"perceptibility.thresholds.flt: must be a number in \[0, 1\], got 2"):
         load_design(bad)
+
+
+def _reference_measures(a: list[np.ndarray], b: list[np.ndarray], background: tuple[float, ...]
+                        ) -> tuple[float, float]:
+    """The module doc's definition, frame by frame and pixel by pixel (slow, obviously right)."""
+    bg = np.array([round(c * 255) for c in background[:3]], dtype=int)
+    figure = np.zeros(a[0].shape[:2], dtype=bool)
+    for f in [*a, *b]:
+        figure |= np.abs(f.astype(int) - bg).sum(axis=2) > 24
+    changed, diff = [], []
+    for fa, fb in zip(a, b, strict=True):
+        d = np.abs(fa.astype(int) - fb.astype(int))[figure]
+        changed.append((d.max(axis=1) > 25).mean())
+        diff.append(d.mean() / 255)
+    return float(np.mean(changed)), float(np.mean(diff))
+
+
+def test_the_vectorised_measure_is_the_definition_over_chunks_and_odd_shapes() -> None:
+    """70 frames (over two chunk boundaries) of noisy blobs on a background, compared with the
+    per-pixel definition: the same figures (the build measures every pair with the fast one)."""
+    rng = np.random.default_rng(7)
+    bg = (0.93, 0.94, 0.96)
+    base = np.array([round(c * 255) for c in bg], dtype=np.uint8)
+
+    def clip(shift: int) -> list[np.ndarray]:
+        out = []
+        for i in range(70):
+            f = np.broadcast_to(base, (30, 44, 3)).copy()
+            y, x = 5 + (i % 7), 3 + (i * (1 + shift)) % 30
+            f[y:y + 9, x:x + 6] = rng.integers(0, 255, (9, 6, 3), dtype=np.uint8)
+            f[20, 40] = (0, 0, 0) if i == 69 else base  # a lone pixel far from the blob
+            out.append(f)
+        return out
+
+    a, b = clip(0), clip(1)
+    ref = _reference_measures(a, b, bg)
+    assert image_measures(a, b, bg) == pytest.approx(ref, rel=1e-12, abs=1e-15)
+    masks = (figure_mask(a, bg), figure_mask(b, bg))
+    assert image_measures(a, b, bg, masks) == pytest.approx(ref, rel=1e-12, abs=1e-15)
+
+
+def test_a_rebuild_reuses_the_stored_figures(tiny_design: Path, tmp_path: Path,
+                                             monkeypatch: pytest.MonkeyPatch) -> None:
+    """Figures are stored under the pair's clip keys: a rebuild with nothing changed measures
+    nothing, and a new threshold is applied to the stored figures."""
+    build_stimuli(tiny_design, tmp_path / "out", workers=1, progress=False, synthesizer=arm_synth)
+    first = json.loads((tmp_path / "out" / "manifest.json").read_text())
+    import stimuli.perceptibility as perceptibility
+
+    def no_measuring(*args: object, **kwargs: object) -> None:
+        raise AssertionError("a pair was measured again")
+
+    monkeypatch.setattr(perceptibility, "measure_pair", no_measuring)
+    stricter = write_design(tmp_path / "s.toml", tiny_design.read_text()
+                            + "\n[perceptibility.thresholds]\nspc = 1.0\n")
+    build_stimuli(stricter, tmp_path / "out", workers=1, progress=False, synthesizer=arm_synth,
+                  cache_dir=tmp_path / "out" / ".cache")
+    again = json.loads((tmp_path / "out" / "manifest.json").read_text())
+    for p, q in zip(first["pairs"], again["pairs"], strict=True):
+        if "perceptibility" in p:
+            assert q["perceptibility"]["changed_fraction"] == p["perceptibility"]["changed_fraction"]
+            if p.get("dimension") == "spc":
+                assert q["perceptibility"]["threshold"] == 1.0 and not q["perceptibility"]["passed"]

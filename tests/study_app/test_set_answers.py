@@ -116,3 +116,35 @@ def test_preference_and_rating_rows_are_the_analysis_tables() -> None:
     assert loaded["is_reference"].sum() == 10 and loaded["is_anchor"].sum() == 10
     res = analyze_rating(table, bootstrap=20)
     assert "refined" in set(res.conditions["condition"])
+
+
+def test_paradigm_defaults_are_one_copy_the_design_table_and_the_app_share() -> None:
+    """A design that gives no settings gets exactly common.vocabulary's defaults, and the app
+    completes a manifest's or a stored trial's settings with the same values (they were typed
+    twice: the design table and study_app/blocks.public_settings)."""
+    from common.vocabulary import PARADIGM_DEFAULTS, paradigm_settings
+    from stimuli.paradigms import PARADIGM_TABLES
+
+    for paradigm, table in PARADIGM_TABLES.items():
+        given = {"labels": ["a", "b"]} if paradigm == "intent_ranking" else {}
+        parsed = table.parse(given)
+        for key, default in PARADIGM_DEFAULTS[paradigm].items():
+            got = parsed[key]
+            assert (list(got) if isinstance(got, (list, tuple)) else got) == (
+                list(default) if isinstance(default, (list, tuple)) else default), (paradigm, key)
+        assert paradigm_settings(paradigm, {}) == PARADIGM_DEFAULTS[paradigm]
+        assert paradigm_settings(paradigm, {"question": "Q?"})["question"] == "Q?"
+
+
+def test_a_manifest_without_settings_gets_the_defaults_and_the_page_sees_no_hidden_ones() -> None:
+    from common.vocabulary import PARADIGM_DEFAULTS, PARTICIPANT_SETTINGS
+    from study_app.blocks import public_settings
+
+    shown = public_settings("rating", {"reference": "refined", "anchors": ["jerky"], "scale": "likert5"})
+    assert shown == {"question": PARADIGM_DEFAULTS["rating"]["question"], "scale": "likert5"}
+    shown = public_settings("intent_ranking", {"labels": ["abrupt", "calm"], "mismatched": 2})
+    assert set(shown) == set(PARTICIPANT_SETTINGS["intent_ranking"])
+    assert shown["response"] == "rank" and shown["believability"] is False
+    # a stored trial whose settings lack the scale still gets a schema (the defaults' scale)
+    schema = answer_schema("pairwise_preference", {}, 2)
+    assert schema["properties"]["choice"]["enum"] == [-2, -1, 0, 1, 2]
