@@ -61,6 +61,28 @@ def public_settings(paradigm: str, settings: dict[str, Any]) -> dict[str, Any]:
     return {k: full.get(k) for k in PARTICIPANT_SETTINGS[paradigm]}
 
 
+
+PHONE_COMPARISON_CLIPS = 3
+"""From this many clips per page a rating block should be desktop only (device_notes)."""
+
+
+def device_notes(cfg: StudyConfig, blocks: Sequence[Block]) -> list[str]:
+    """What the device rules let through that the design should not: a rating page compares its
+    clips with one another (BS.1534 / HEMVIP style), but a phone stacks them and plays them one
+    after another, so with three or more clips a phone participant rates from memory of clips
+    scrolled away. Notes, not errors: the researcher may accept it."""
+    notes = []
+    for b in blocks:
+        if b.paradigm != "rating" or cfg.desktop_only:
+            continue
+        most = max((len(t.clips) for t in b.manifest.trial_sets.values()), default=0)
+        if most >= PHONE_COMPARISON_CLIPS:
+            notes.append(f"note: block {b.name!r} rates up to {most} clips per page and desktop_only is "
+                         "false: on a phone they are stacked and play one after another, so each is rated "
+                         "against the others from memory; set desktop_only = true in [study] "
+                         "(docs/study-config.md, \"Devices\")")
+    return notes
+
 def resolve_blocks(cfg: StudyConfig, main: Manifest | None,
                    load: Callable[[Path], Manifest]) -> tuple[Block, ...]:
     """The session's blocks, each with its stimulus set (`main` unless the block names its own,

@@ -73,9 +73,12 @@ def _audit_passes(app: Flask, n_participants: int | None = None, margin: float |
                   verbose: bool = False) -> bool:
     """Run the design audit on the app's config and manifest; print the verdict (the table when
     it fails or when asked). False = a strategy beats chance: do not launch."""
+    from .blocks import device_notes
     from .state import app_state
 
     st = app_state(app)
+    for note in device_notes(st.cfg, st.blocks):
+        click.echo(note)
     ok = True
     for block in st.blocks:
         if block.is_sets:
@@ -139,7 +142,7 @@ def audit(stimuli: str | None, config: str | None, n: int | None, margin: float 
     seen more/less often, always the same key, always "no difference". Prints their scores and
     each list's balance (directions as shown, A/B swaps, sides, dimensions, repeated clips)."""
     from .assign import check_design
-    from .blocks import resolve_blocks
+    from .blocks import device_notes, resolve_blocks
     from .config import config_from
     from .manifest import load_manifest
 
@@ -155,6 +158,8 @@ def audit(stimuli: str | None, config: str | None, n: int | None, margin: float 
     except (ConfigError, ManifestError, ValueError) as e:
         _fail(str(e))
         return
+    for note in device_notes(cfg, blocks):
+        click.echo(note)
     ok = True
     for block in blocks:
         ok = (set_audit_passes(block, n, margin, verbose=True) if block.is_sets

@@ -141,3 +141,23 @@ def test_audit_command_and_serve_refuse_a_confounded_design(tmp_path: Path) -> N
     ok.write_text(f'[study]\nstimuli = "{stim}"\ntrials_per_dimension = 6\n')
     r = runner.invoke(main, ["audit", "--config", str(ok)])
     assert r.exit_code == 0 and "PASSED" in r.output and "balance per list" in r.output
+
+
+def test_a_rating_study_open_to_phones_gets_a_note(paradigm_dirs: dict[str, Path], tmp_path: Path) -> None:
+    """Four clips rated on one page: on a phone they stack and play in turn, so the audit says
+    to make the study desktop only; with desktop_only = true, and for two-clip preference
+    pages, it says nothing."""
+    from gesturelab.cli import main
+
+    runner = CliRunner()
+    notes = {}
+    for name, paradigm, extra in (("open", "rating", ""), ("desktop", "rating", "desktop_only = true\n"),
+                                  ("pairs", "pairwise_preference", "")):
+        cfg = tmp_path / f"{name}.toml"
+        cfg.write_text(f'[study]\nstimuli = "{paradigm_dirs[paradigm]}"\n{extra}\n'
+                       f'[[blocks]]\nname = "b"\nparadigm = "{paradigm}"\n')
+        r = runner.invoke(main, ["audit", "--config", str(cfg)])
+        assert r.exit_code == 0, r.output
+        notes[name] = [line for line in r.output.splitlines() if "desktop_only" in line]
+    assert len(notes["open"]) == 1 and "rates up to 4 clips per page" in notes["open"][0]
+    assert notes["desktop"] == [] and notes["pairs"] == []
