@@ -57,6 +57,9 @@ class BuildReport:
     failed_pairs: list[str] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)          # Design.warnings()
     reconciled: list[tuple[str, str]] = field(default_factory=list)  # (kept, dropped) pair ids
+    # where the time went, in seconds: synthesis (the parent, every clip), render (rendering and
+    # encoding the clips not cached), perceptibility, check
+    phases: dict[str, float] = field(default_factory=dict)
 
     @property
     def passed(self) -> bool:
@@ -66,9 +69,10 @@ class BuildReport:
         status = "all checks passed" if self.passed else (
             f"CHECKS FAILED ({len(self.failed_pairs)} pairs, "
             f"{len(self.check.clip_problems) if self.check else 0} clip problems)")
+        phases = ", ".join(f"{k} {v:.1f} s" for k, v in self.phases.items())
         return (f"{self.n_clips} clips ({self.rendered} rendered, {self.cached} cached), "
-                f"{self.n_pairs} pairs in {self.seconds:.1f} s on {self.executor}; {status}; "
-                f"manifest: {self.manifest_path}")
+                f"{self.n_pairs} pairs in {self.seconds:.1f} s on {self.executor}"
+                f"{f' ({phases})' if phases else ''}; {status}; manifest: {self.manifest_path}")
 
 
 # ------------------------------------------------------------------------------- synthesis
@@ -301,6 +305,8 @@ def build_stimuli(design_path: str | Path, out_dir: str | Path, workers: int | N
         if cache.lookup(key) is None and all(j[1] != key for j in jobs):  # identical motion once
             jobs.append((spec, key, anim, poster_frame(anim, lead + extra[spec]), audio_text, idle))
 
+    phases = {"synthesis": time.perf_counter() - t0}
+    t_phase = time.perf_counter()
     rendered = 0
     log = out / PROGRESS
     n_workers = min(workers or default_workers(), max(1, len(jobs)))
@@ -337,11 +343,16 @@ def build_stimuli(design_path: str | Path, out_dir: str | Path, workers: int | N
             if bar is not None:
                 bar.close()
 
+    phases["render"] = time.perf_counter() - t_phase
     manifest = _manifest(design, clips, pairs, cache, out, settings, camera)  # links the clips into out
+    t_phase = time.perf_counter()
     barely = (_perceptibility(design, manifest, clips, pairs, out, camera, cache,
                               workers or default_workers())
               if design.perceptibility_enabled else [])
+    phases["perceptibility"] = time.perf_counter() - t_phase
+    t_phase = time.perf_counter()
     report = check_stimuli(out, manifest=manifest)  # before writing: never a manifest unchecked
+    phases["check"] = time.perf_counter() - t_phase
     for p in manifest["pairs"]:
         p["check"] = report.pair_results.get(p["id"], {"passed": True, "reasons": []})
     for t in manifest["trial_sets"]:
@@ -352,7 +363,8 @@ def build_stimuli(design_path: str | Path, out_dir: str | Path, workers: int | N
     log.unlink(missing_ok=True)  # everything is in the manifest now
     return BuildReport(out, mpath, len(specs), len(pairs), rendered, len(specs) - len(jobs),
                        time.perf_counter() - t0, desc, report, report.failed_pairs,
-                       design.warnings() + tts_warnings + barely, design.reconciled())
+                       design.warnings() + tts_warnings + barely, design.reconciled(),
+                       {k: round(v, 1) for k, v in phases.items()})
 
 
 def _perceptibility(design: Design, manifest: dict[str, Any], clips: dict[ClipSpec, dict[str, Any]],
@@ -411,7 +423,7 @@ def _perceptibility(design: Design, manifest: dict[str, Any], clips: dict[ClipSp
     for group in by_base.values():
         for p in group:
             figures = measured[p.id]
-            least = thresholds.get(p.dimension, 0.0)
+            least = thresholds.get(p.dimension or "", 0.0)
             records[p.id]["perceptibility"] = {**figures, "threshold": least,
                                                "passed": figures["changed_fraction"] >= least}
             if figures["changed_fraction"] < least and p.kind != "example":

@@ -153,8 +153,11 @@ def test_a_rebuild_reuses_the_stored_figures(tiny_design: Path, tmp_path: Path,
     monkeypatch.setattr(perceptibility, "measure_pair", no_measuring)
     stricter = write_design(tmp_path / "s.toml", tiny_design.read_text()
                             + "\n[perceptibility.thresholds]\nspc = 1.0\n")
-    build_stimuli(stricter, tmp_path / "out", workers=1, progress=False, synthesizer=arm_synth,
-                  cache_dir=tmp_path / "out" / ".cache")
+    report = build_stimuli(stricter, tmp_path / "out", workers=1, progress=False,
+                           synthesizer=arm_synth, cache_dir=tmp_path / "out" / ".cache")
+    # the summary says where the time went
+    assert set(report.phases) == {"synthesis", "render", "perceptibility", "check"}
+    assert "perceptibility" in str(report) and report.rendered == 0
     again = json.loads((tmp_path / "out" / "manifest.json").read_text())
     for p, q in zip(first["pairs"], again["pairs"], strict=True):
         if "perceptibility" in p:
