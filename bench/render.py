@@ -6,10 +6,12 @@
 1. frames/s of the whole pipeline on one process (synthesis + posing + render + H.264 encode)
    against pyrender alone rendering the same scene in a loop (target ratio >= 0.9);
 2. speed-up of the same render jobs from 1 to 2 worker processes;
-3. time to build the smoke set from scratch (fresh cache) and, with --paper, paper-study1;
+3. time to build the smoke set from scratch (fresh cache), where the time went, with
+   --mannequin-build the same set drawn by the mannequin (the baseline), and with --paper
+   paper-study1;
 4. time of a rebuild with nothing changed (cache only).
 
-Usage: PYOPENGL_PLATFORM=egl .venv/bin/python bench/render.py [--paper] [--size 320x240] [--avatars-only]
+Usage: PYOPENGL_PLATFORM=egl .venv/bin/python bench/render.py [--paper] [--size 320x240] [--avatars-only] [--mannequin-build]
 """
 
 from __future__ import annotations
@@ -169,7 +171,16 @@ def worker_speedup(settings: RenderSettings, gesture: str, n_clips: int) -> None
           f"({n_frames / times[2]:.1f} frames/s); speed-up {times[1] / times[2]:.2f}x")
 
 
-def build_time(design: Path, label: str) -> None:
+def with_avatar(design: Path, avatar: str) -> Path:
+    """A copy of ``design`` beside it (its relative paths still resolve) drawing ``avatar``."""
+    text = design.read_text(encoding="utf-8")
+    lines = [f'avatar = "{avatar}"' if ln.startswith("avatar =") else ln for ln in text.splitlines()]
+    copy = design.with_name(f".bench-{avatar}-{design.name}")
+    copy.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return copy
+
+
+def build_time(design: Path, label: str) -> float:
     out = Path(tempfile.mkdtemp(prefix=f"bench-{label}-"))
     t0 = time.perf_counter()
     report = build_stimuli(design, out, progress=False)
@@ -180,7 +191,10 @@ def build_time(design: Path, label: str) -> None:
     print(f"[3] {label}: {report.n_clips} clips / {report.n_pairs} pairs from scratch in "
           f"{cold:.1f} s on {report.executor}; rebuild with nothing changed {warm:.1f} s "
           f"({again.rendered} rendered); checks {'passed' if report.passed else 'FAILED: ' + str(len(report.failed_pairs)) + ' pairs'}")
+    print(f"    where the time went: {', '.join(f'{k} {v:.1f} s' for k, v in report.phases.items())}; "
+          f"load average {os.getloadavg()[0]:.2f} after")
     shutil.rmtree(out, ignore_errors=True)
+    return cold
 
 
 def main() -> None:
@@ -191,6 +205,8 @@ def main() -> None:
     ap.add_argument("--paper", action="store_true", help="also build paper-study1 from scratch")
     ap.add_argument("--no-smoke", action="store_true")
     ap.add_argument("--avatars-only", action="store_true", help="only [0], the avatar comparison")
+    ap.add_argument("--mannequin-build", action="store_true",
+                    help="also build the smoke set from scratch with the mannequin (the baseline)")
     args = ap.parse_args()
     w, h = (int(x) for x in args.size.split("x"))
     settings = RenderSettings(width=w, height=h)
@@ -201,7 +217,16 @@ def main() -> None:
     pipeline_vs_pyrender(settings, args.gesture, args.reps)
     worker_speedup(settings, args.gesture, 8)
     if not args.no_smoke:
-        build_time(ROOT / "examples" / "designs" / "smoke.toml", "smoke")
+        smoke = ROOT / "examples" / "designs" / "smoke.toml"
+        cold = build_time(smoke, "smoke")
+        if args.mannequin_build:
+            copy = with_avatar(smoke, "mannequin")
+            try:
+                base = build_time(copy, "smoke with the mannequin")
+            finally:
+                copy.unlink(missing_ok=True)
+            print(f"    smoke from scratch: character {cold:.1f} s vs mannequin {base:.1f} s "
+                  f"({base / cold:.2f}x faster)")
     if args.paper:
         build_time(ROOT / "examples" / "designs" / "paper-study1.toml", "paper-study1")
 
