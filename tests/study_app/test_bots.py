@@ -92,7 +92,6 @@ def test_gesturelab_serve(stimuli_dir: Any, db_url: str, tmp_path: Any, server: 
     import socket
     import subprocess
     import sys
-    import time
 
     import requests
 
@@ -107,12 +106,7 @@ def test_gesturelab_serve(stimuli_dir: Any, db_url: str, tmp_path: Any, server: 
                              "--server", server],
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, cwd=tmp_path)
     try:
-        for _ in range(100):
-            try:
-                if requests.get(f"http://127.0.0.1:{port}/healthz", timeout=1).status_code == 200:
-                    break
-            except requests.ConnectionError:
-                time.sleep(0.1)
+        wait_until_serving(f"http://127.0.0.1:{port}", proc)
         res = simulate(f"http://127.0.0.1:{port}", n=8, seed=2, concurrency=8)
         assert all(r["completion_code"] == "GESTURELAB" for r in res)
         rows = export_rows(db_url)
@@ -143,6 +137,28 @@ def test_waitress_refuses_several_processes(stimuli_dir: Any, tmp_path: Any) -> 
         run(Flask(__name__), server="uwsgi")
 
 
+def wait_until_serving(url: str, proc: Any, timeout_s: float = 90.0) -> None:
+    """Poll ``url``/healthz until the server ``proc`` answers 200; fail naming why if it exits or
+    has not answered within ``timeout_s`` (a server starting on a loaded machine, migrations on
+    PostgreSQL included, can take well over the ten seconds a fixed poll count allowed)."""
+    import time
+
+    import requests
+
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            out = proc.stdout.read().decode(errors="replace") if proc.stdout else ""
+            raise AssertionError(f"the server exited with {proc.returncode} before serving: {out[-2000:]}")
+        try:
+            if requests.get(f"{url}/healthz", timeout=2).status_code == 200:
+                return
+        except requests.ConnectionError:
+            pass
+        time.sleep(0.1)
+    raise AssertionError(f"the server did not answer {url}/healthz within {timeout_s:.0f} s")
+
+
 def _read_some(proc: Any) -> str:
     """What the server printed so far (its stdout is a pipe; read without blocking)."""
     import os
@@ -158,9 +174,7 @@ def _start_serve(stimuli_dir: Any, db_url: str, cwd: Any) -> tuple[Any, str]:
     import socket
     import subprocess
     import sys
-    import time
 
-    import requests
 
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -170,16 +184,14 @@ def _start_serve(stimuli_dir: Any, db_url: str, cwd: Any) -> tuple[Any, str]:
                             env=dict(os.environ), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=cwd,
                             start_new_session=True)  # its own process group: the kill reaches every worker
     url = f"http://127.0.0.1:{port}"
-    for _ in range(100):
-        try:
-            if requests.get(f"{url}/healthz", timeout=1).status_code == 200:
-                return proc, url
-        except requests.ConnectionError:
-            time.sleep(0.1)
-    import signal
+    try:
+        wait_until_serving(url, proc)
+    except AssertionError:
+        import signal
 
-    os.killpg(proc.pid, signal.SIGKILL)
-    raise AssertionError("server did not start")
+        os.killpg(proc.pid, signal.SIGKILL)
+        raise
+    return proc, url
 
 
 @pytest.mark.slow
