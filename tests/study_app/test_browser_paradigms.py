@@ -576,11 +576,13 @@ def test_clips_played_off_screen_must_be_watched_again_and_replays_are_limited_p
                                arg=n, timeout=20000)
         page.wait_for_selector("body[data-offscreen]")
         assert "Clip 1, Clip 2, Clip 3, Clip 4 played while off the screen" in page.inner_text("#set-hint")
+        # the clips have ended off the screen: stop pinning the scroll before clicking the sliders
+        # (a page scrolled back every 10 ms moves them under the pointer: flaky under load)
+        page.evaluate("() => clearInterval(window.__pin)")
         for pos in range(n):
             page.click(f"#rate-{pos}", position={"x": 30 + 10 * pos, "y": 14})
         assert page.is_disabled("#set-submit")
-        page.evaluate("() => { clearInterval(window.__pin); document.getElementById('pusher').remove(); "
-                      "window.scrollTo(0, 0); }")
+        page.evaluate("() => { document.getElementById('pusher').remove(); window.scrollTo(0, 0); }")
         for pos in range(n):  # one at a time: clips that did not fit the screen play one after the other
             assert page.inner_text(f"#set-play-{pos}") == "Play"
             page.click(f"#set-play-{pos}")
