@@ -9,7 +9,7 @@ or one pose; none knows about time lines, arms in use or other gestures. The sch
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from .agents import Agent
 from .expressivity import Expressivity
@@ -95,6 +95,13 @@ def repetition_retraction(pwr: float, profile: Profile) -> float:
     return profile.power.retraction_base + profile.power.retraction_pwr * pwr
 
 
+def stroke_duration_scale(pwr: float, profile: Profile) -> float:
+    """Factor of the stroke's movement durations: 1 - stroke_duration_pwr*max(pwr, 0). A
+    powerful stroke is quicker; its end stays on the anchor and the time it saves goes to the
+    pre-stroke hold (tension before the strike). 1 in paper-2005 and at pwr <= 0."""
+    return 1.0 - profile.power.stroke_duration_pwr * max(pwr, 0.0)
+
+
 def rest_threshold(flt: float, profile: Profile) -> float:
     """Pause (s) above which the arm returns to rest between gestures: 1.0 + 1.0*flt."""
     return profile.fluidity.rest_threshold_base + profile.fluidity.rest_threshold_flt * flt
@@ -148,6 +155,45 @@ class ResolvedKey:
     hand: str
     hand_fixed: bool  # the hand shape is fixed: pwr does not blend it
     speed: str  # qualitative speed of the movement arriving at this key
+
+
+def powered_stroke(keys: tuple[ResolvedKey, ...], gesture: Gesture, pwr: float,
+                   profile: Profile) -> tuple[ResolvedKey, ...]:
+    """The key poses of ``gesture`` with pwr's shaping of its stroke, or ``keys`` itself when
+    nothing changes (paper-2005, pwr = 0).
+
+    pwr > 0, wind-up (anticipation): the stroke-start pose is pulled back against the stroke's
+    first segment by windup_pwr*pwr of that segment, so the preparation ends there, the
+    pre-stroke hold holds it and the strike travels further. pwr < 0, a weak stroke: it falls
+    short, its end pulled back along the stroke's last segment by shortfall_pwr*(-pwr) of it,
+    and it sags, every stroke pose (start, inner keys, end, and so both holds) sag_pwr*(-pwr) m
+    lower: the arm's weight is not held up. A key's fixed position axes (an emblem's) are never moved."""
+    pw = profile.power
+    windup = pw.windup_pwr * max(pwr, 0.0)
+    shortfall = pw.shortfall_pwr * max(-pwr, 0.0)
+    sag = pw.sag_pwr * max(-pwr, 0.0)
+    start, end = gesture.index_of("stroke_start"), gesture.index_of("stroke_end")
+    if (windup == 0.0 and shortfall == 0.0 and sag == 0.0) or end <= start:
+        return keys
+    out = list(keys)
+
+    def moved(i: int, delta: Vec3) -> None:
+        fixed = gesture.keys[i].fixed
+        w = out[i].wrist
+        out[i] = replace(out[i], wrist=(w[0] + (0.0 if "x" in fixed else delta[0]),
+                                        w[1] + (0.0 if "y" in fixed else delta[1]),
+                                        w[2] + (0.0 if "z" in fixed else delta[2])))
+
+    if windup > 0.0:
+        (sx, sy, sz), (nx, ny, nz) = keys[start].wrist, keys[start + 1].wrist
+        moved(start, (-windup * (nx - sx), -windup * (ny - sy), -windup * (nz - sz)))
+    if shortfall > 0.0:
+        (px, py, pz), (ex, ey, ez) = keys[end - 1].wrist, keys[end].wrist
+        moved(end, (-shortfall * (ex - px), -shortfall * (ey - py), -shortfall * (ez - pz)))
+    if sag > 0.0:
+        for i in range(start, end + 1):
+            moved(i, (0.0, -sag, 0.0))
+    return tuple(out)
 
 
 def resolve_pose(pose: ArmPose, fixed: frozenset[str], arm: str, spc: float, factors: Vec3,

@@ -90,6 +90,11 @@ class PowerParams:
     retraction_pwr: float
     repeat_hold_fraction: float  # hold key at this fraction of the interval between stroke ends
     repeat_retraction_fraction: float  # retraction key at this fraction
+    # The arm's motion (refined, issue 13); the defaults are paper-2005's (no effect).
+    stroke_duration_pwr: float = 0.0  # stroke durations *= 1 - this * max(pwr, 0), end kept
+    windup_pwr: float = 0.0  # stroke start pulled back by this * max(pwr, 0) of its first segment
+    shortfall_pwr: float = 0.0  # stroke end pulled back along its last segment by this * max(-pwr, 0)
+    sag_pwr: float = 0.0  # m; the stroke's keys (and so its holds) lowered by this * max(-pwr, 0)
 
 
 @dataclass(frozen=True)
@@ -267,6 +272,14 @@ _VALUE_RULES: dict[tuple[str, str], Field] = {
     ("body", "forearm_radius"): list_of(number(0), REQUIRED, min_len=2, max_len=2,
                                         doc="[at the elbow, at the wrist], m"),
     ("body", "clearance"): number(0, None, REQUIRED),
+    ("power", "stroke_duration_pwr"): number(0, 1, REQUIRED, high_open=True,
+                                             doc="the share of the stroke's time pwr = +1 removes"),
+    ("power", "windup_pwr"): number(0, 1, REQUIRED,
+                                    doc="the fraction of the stroke's first segment pulled back"),
+    ("power", "shortfall_pwr"): number(0, 0.5, REQUIRED,
+                                           doc="the fraction of the stroke's last segment"
+                                               " pwr = -1 leaves out"),
+    ("power", "sag_pwr"): number(0, 0.2, REQUIRED, doc="m the stroke sits lower at pwr = -1"),
     ("body", "clearance_blend"): number(0, None, REQUIRED),
     **{("body", name): list_of(number(), REQUIRED, min_len=7, max_len=7,
                                doc="[cx, cy, cz, hx, hy, hz, radius], m")

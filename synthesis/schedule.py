@@ -36,9 +36,11 @@ from .mappings import (
     EPS,
     ResolvedKey,
     hold_duration,
+    powered_stroke,
     resolve_keys,
     rest_threshold,
     select_repetitions,
+    stroke_duration_scale,
 )
 from .markup import FunctionTag
 from .profiles import Profile
@@ -269,22 +271,33 @@ def place(request: GestureRequest, assignment: ArmAssignment, ctx: PlanContext) 
     """The request performed with ``assignment``: its keys, and phase times around its anchor.
 
     The stroke ends on the anchor and takes as long as the slower arm's Fitts chain; the
-    pre-stroke hold comes before it, the post-stroke hold after the last repetition.
+    pre-stroke hold comes before it, the post-stroke hold after the last repetition. pwr shapes
+    the stroke (refined; :func:`~synthesis.mappings.powered_stroke` for its poses): a strong
+    stroke takes :func:`~synthesis.mappings.stroke_duration_scale` of that time, its end still
+    on the anchor, and the time saved lengthens the pre-stroke hold (``ready`` stays where the
+    unscaled stroke puts it).
     """
     e = request.expressivity
-    keys = {arm: ctx.keys_for(request.gesture, assignment.role(arm), arm, e)
-            for arm in assignment.arms}
     start, end = request.gesture.index_of("stroke_start"), request.gesture.index_of("stroke_end")
+    keys = {arm: powered_stroke(ctx.keys_for(request.gesture, assignment.role(arm), arm, e),
+                                request.gesture, e.pwr, ctx.profile)
+            for arm in assignment.arms}
     stroke_durations = {
         arm: ctx.timing.chain([k.wrist for k in ks[start:end + 1]],
                               [k.speed for k in ks[start:end + 1]], e, stroke=True)
         for arm, ks in keys.items()}
     stroke_start = request.anchor - max(sum(d) for d in stroke_durations.values())
+    ready = stroke_start - ctx.timing.pre_stroke_hold(e)
+    scale = stroke_duration_scale(e.pwr, ctx.profile)
+    if scale != 1.0:  # a quicker stroke, same end: the time saved lengthens the pre-stroke hold
+        stroke_durations = {arm: tuple(d * scale for d in ds)
+                            for arm, ds in stroke_durations.items()}
+        stroke_start = request.anchor - max(sum(d) for d in stroke_durations.values())
     stroke_ends = select_repetitions(request.anchor, request.accents, request.horizon_end,
                                      ctx.profile.repetition.min_repeat_interval)
     return ScheduledGesture(
         request, assignment, keys, stroke_durations, stroke_start,
-        ready=stroke_start - ctx.timing.pre_stroke_hold(e), stroke_ends=stroke_ends,
+        ready=ready, stroke_ends=stroke_ends,
         relax=stroke_ends[-1] + ctx.timing.post_stroke_hold(e))
 
 

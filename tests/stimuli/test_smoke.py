@@ -72,7 +72,8 @@ def test_every_dimension_is_perceptible_by_the_designs_own_thresholds(
     clears its dimension's threshold (smoke.toml [perceptibility.thresholds], reasons there)."""
     out, _ = reduced_smoke
     thresholds = dict(load_design(SMOKE).perceptibility_thresholds)
-    assert thresholds["pwr"] < thresholds["spc"]  # pwr is measured on its hand's share (see smoke.toml)
+    # issue 13: pwr now moves the arm visibly, so it is asked the default 0.02 like spc
+    assert thresholds["pwr"] == thresholds["spc"] == 0.02
     m = read_manifest(out)
     tests = [p for p in m["pairs"] if p["kind"] == "test"]
     assert {p["dimension"] for p in tests} == {"oac", "spc", "tmp", "flt", "pwr", "rep"}

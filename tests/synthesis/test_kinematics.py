@@ -104,3 +104,106 @@ def test_paper_profile_keeps_the_hold_keys_and_timing_literal() -> None:
             p.power.hold_tension_pwr, p.power.stroke_end_tension_pwr,
             p.power.stroke_end_continuity_pwr) == (0.0,) * 6
     assert p.fluidity.continuity_max == 1.0
+
+
+# ------------------------------------------------------------------ pwr moves the arm (issue 13)
+
+
+def _stroke_peaks(anim) -> tuple[float, float]:  # type: ignore[no-untyped-def]
+    """(peak wrist speed m/s, peak wrist acceleration m/s^2) of gesture 0's first stroke."""
+    import numpy as np
+
+    from synthesis.kinematics import _PREFIX, _window, gesture_arms
+
+    g = anim.gestures[0]
+    m = _window(anim, g, "stroke")
+    speed = accel = 0.0
+    for arm in gesture_arms(g):
+        v = np.gradient(anim.joint_positions(f"{_PREFIX[arm]}_wrist"), 1.0 / anim.fps, axis=0)
+        a = np.gradient(v, 1.0 / anim.fps, axis=0)
+        speed = max(speed, float(np.linalg.norm(v, axis=1)[m].max()))
+        accel = max(accel, float(np.linalg.norm(a, axis=1)[m].max()))
+    return speed, accel
+
+
+def test_pwr_changes_the_arms_motion_not_only_the_hand() -> None:
+    """refined (issue 13): a strong stroke is quicker (0.7 of its time, its end on the anchor)
+    and winds up (its start pulled back by 0.6 of its first segment); a weak one falls short
+    (a quarter of its last segment) and sags 5 cm. Over the lexicon the stroke's peak wrist
+    speed at pwr = +1 is at least 1.3 times that at pwr = 0 (measured least 1.46, round_object)
+    and its peak acceleration at least 1.2 times (measured least about 1.4), both above
+    pwr = -1's; the wrist's path differs by at least 5 cm somewhere between pwr -1 and +1
+    (measured least 8 cm: ok_sign and thumbs_up, whose fixed emblem positions stay), and the
+    stroke takes less time at +1 than at 0. Would fail if pwr changed only the hand."""
+    import numpy as np
+
+    from synthesis.kinematics import _PREFIX, gesture_arms
+
+    weak = []
+    for name in NAMES:
+        lo, mid, hi = (_anim(name, {"pwr": v}) for v in (-1.0, 0.0, 1.0))
+        (s_lo, a_lo), (s_mid, a_mid), (s_hi, a_hi) = map(_stroke_peaks, (lo, mid, hi))
+        n = min(lo.n_frames, hi.n_frames)
+        shift = max(float(np.linalg.norm(lo.joint_positions(f"{_PREFIX[arm]}_wrist")[:n]
+                                         - hi.joint_positions(f"{_PREFIX[arm]}_wrist")[:n],
+                                         axis=1).max())
+                    for arm in gesture_arms(mid.gestures[0]))
+        t = {k: a.gestures[0].phase_times for k, a in (("mid", mid), ("hi", hi))}
+        if not (s_hi >= 1.3 * s_mid and a_hi >= 1.2 * a_mid and s_hi > s_lo and a_hi > a_lo
+                and shift >= 0.05
+                and t["hi"]["stroke"] - t["hi"]["stroke_start"]
+                < t["mid"]["stroke"] - t["mid"]["stroke_start"]):
+            weak.append((name, round(s_lo, 2), round(s_mid, 2), round(s_hi, 2), round(a_mid, 1),
+                         round(a_hi, 1), round(shift, 3)))
+    assert not weak, weak
+
+
+def _without_new_pwr_fields(profile_name: str):  # type: ignore[no-untyped-def]
+    """The profile with the arm-motion pwr fields at their defaults (paper-2005's: no effect)."""
+    from dataclasses import fields, replace
+
+    from synthesis.profiles import PowerParams
+
+    p = load_profile(profile_name)
+    defaults = {f.name: f.default for f in fields(PowerParams)
+                if f.name in ("stroke_duration_pwr", "windup_pwr", "shortfall_pwr", "sag_pwr")}
+    return replace(p, power=replace(p.power, **defaults)), defaults
+
+
+def _same_motion(a, b) -> bool:  # type: ignore[no-untyped-def]
+    import numpy as np
+
+    return (a.n_frames == b.n_frames and np.array_equal(a.rotations, b.rotations)
+            and np.array_equal(a.root_positions, b.root_positions))
+
+
+@pytest.mark.parametrize("name", ["beat_down", "point_you", "size_big", "ok_sign"])
+def test_paper_profile_ignores_the_arm_motion_fields(name: str) -> None:
+    """paper-2005 states the new fields at their defaults (0: no effect), so its animations at
+    pwr = -1 and +1 are bit-identical to the ones without them (golden digests guard the rest)."""
+    bare, defaults = _without_new_pwr_fields("paper-2005")
+    p = load_profile("paper-2005")
+    assert {k: getattr(p.power, k) for k in defaults} == defaults == dict.fromkeys(defaults, 0.0)
+    for v in (-1.0, 1.0):
+        a = api.animate_plan(api.plan_gesture(name, {"pwr": v}, profile=p), p, fps=25.0)
+        b = api.animate_plan(api.plan_gesture(name, {"pwr": v}, profile=bare), bare, fps=25.0)
+        assert _same_motion(a, b), (name, v)
+
+
+@pytest.mark.parametrize("e", [{}, {"spc": 1.0}, {"tmp": -1.0}, {"flt": -1.0}, {"flt": 1.0}],
+                         ids=lambda e: ",".join(f"{k}={v:g}" for k, v in e.items()) or "neutral")
+def test_refined_neutral_pwr_is_unchanged_by_the_arm_motion_fields(e: dict[str, float]) -> None:
+    """At pwr = 0 the new refined fields change nothing, bit for bit (every gesture, neutral and
+    other dimensions' extremes): tmp/spc/flt/... pairs and goldens at pwr = 0 stay as they were;
+    at pwr = +-1 they do change the motion."""
+    bare, _ = _without_new_pwr_fields(PROFILE)
+    p = load_profile(PROFILE)
+    for name in NAMES:
+        a = api.animate_plan(api.plan_gesture(name, e, profile=p), p, fps=25.0)
+        b = api.animate_plan(api.plan_gesture(name, e, profile=bare), bare, fps=25.0)
+        assert _same_motion(a, b), name
+    if not e:
+        for v in (-1.0, 1.0):
+            a = api.animate_plan(api.plan_gesture("beat_down", {"pwr": v}, profile=p), p)
+            b = api.animate_plan(api.plan_gesture("beat_down", {"pwr": v}, profile=bare), bare)
+            assert not _same_motion(a, b), v
