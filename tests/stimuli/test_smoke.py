@@ -72,8 +72,8 @@ def test_every_dimension_is_perceptible_by_the_designs_own_thresholds(
     clears its dimension's threshold (smoke.toml [perceptibility.thresholds], reasons there)."""
     out, _ = reduced_smoke
     thresholds = dict(load_design(SMOKE).perceptibility_thresholds)
-    # issue 13: pwr now moves the arm visibly, so it is asked the default 0.02 like spc
-    assert thresholds["pwr"] == thresholds["spc"] == 0.02
+    # issue 13: pwr and flt now move the arm visibly, so every dimension is asked the same 0.02
+    assert thresholds["pwr"] == thresholds["flt"] == thresholds["spc"] == 0.02
     m = read_manifest(out)
     tests = [p for p in m["pairs"] if p["kind"] == "test"]
     assert {p["dimension"] for p in tests} == {"oac", "spc", "tmp", "flt", "pwr", "rep"}

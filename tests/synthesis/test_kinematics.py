@@ -88,7 +88,8 @@ def test_flt_minus_one_stops_and_plus_one_flows() -> None:
 def test_pwr_plus_one_stops_the_stroke_sharply() -> None:
     """Peak deceleration around the stroke end: pwr = +1 (arrives at speed, stops dead) at least
     1.25 times pwr = -1 (lax: eases out, drifts through the hold) on every gesture (measured
-    1.38-2.0), and the hold after the stroke is still at +1 but drifts at -1."""
+    1.38-2.0; since pwr also moves the arm, least 2.06), and the hold after the stroke is still
+    at +1 but drifts at -1."""
     ratios = []
     for name in NAMES:
         ratios.append(stroke_end_deceleration(_anim(name, {"pwr": 1.0}))
