@@ -37,8 +37,12 @@ demo: setup
 	$(VENV)/bin/gesturelab demo
 
 # lint first: a lint or type error fails `make test`, and so CI (.ci/run)
+# one pytest worker per core (pytest-xdist); a test file stays on one worker (--dist loadfile), so
+# module fixtures (a private PostgreSQL cluster, a served app) are made once; `TEST_WORKERS=0`
+# runs it in one process
+TEST_WORKERS ?= auto
 test: lint
-	PYOPENGL_PLATFORM=egl $(PY) -m pytest -q
+	PYOPENGL_PLATFORM=egl $(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile
 
 # ruff on the whole tree; mypy on the packages listed in pyproject.toml's [tool.mypy]
 lint: setup
