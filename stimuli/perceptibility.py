@@ -71,8 +71,11 @@ def _channel_max(d: np.ndarray) -> np.ndarray:
     return np.maximum(np.maximum(d[..., 0], d[..., 1]), d[..., 2])
 
 
-def _chunks(n: int, size: int = 32) -> range:
-    return range(0, n, size)
+CHUNK = 32  # frames measured at once: vectorised, yet bounded memory at 640x480
+
+
+def _chunks(n: int) -> range:
+    return range(0, n, CHUNK)
 
 
 def figure_mask(frames: list[np.ndarray], background: tuple[float, ...]) -> np.ndarray:
@@ -80,8 +83,8 @@ def figure_mask(frames: list[np.ndarray], background: tuple[float, ...]) -> np.n
     ``BACKGROUND_STEP`` summed over the channels)."""
     bg = _background(background)
     mask = np.zeros(frames[0].shape[:2], dtype=bool)
-    for i in _chunks(len(frames)):  # a few frames at a time: vectorised, bounded memory
-        f = np.stack(frames[i:i + 32]).astype(np.int16)
+    for i in _chunks(len(frames)):
+        f = np.stack(frames[i:i + CHUNK]).astype(np.int16)
         dist = np.abs(f[..., 0] - bg[0])
         dist += np.abs(f[..., 1] - bg[1])
         dist += np.abs(f[..., 2] - bg[2])
@@ -109,8 +112,8 @@ def image_measures(a: list[np.ndarray], b: list[np.ndarray], background: tuple[f
     inside = mask[box]
     changed, total = 0, 0
     for i in _chunks(n):
-        fa = np.stack([f[box] for f in a[i:min(i + 32, n)]]).astype(np.int16)
-        fb = np.stack([f[box] for f in b[i:min(i + 32, n)]]).astype(np.int16)
+        fa = np.stack([f[box] for f in a[i:min(i + CHUNK, n)]]).astype(np.int16)
+        fb = np.stack([f[box] for f in b[i:min(i + CHUNK, n)]]).astype(np.int16)
         d = np.abs(fa - fb)
         changed += int(np.count_nonzero((_channel_max(d) > PIXEL_STEP) & inside))
         total += int(d[:, inside].sum(dtype=np.int64))
