@@ -1,24 +1,31 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<!-- paper-study1: five tags of graded activation (0.9, 0.25, 0.55, 0.1, 0.4; see market.xml for
-     why these values) and pitch accents after each tag the generic clip performs. -->
+<!-- paper-study1 (examples/designs/paper-study1.toml; docs/design-format.md, "paper-study1"):
+     five tags of graded activation, one in each interval the oac levels of an utterance base cut
+     (0.4, 0.55, 0.7, 0.85, 1.0 keep tags above 0.6, 0.45, 0.3, 0.15, 0: 1, 2, 3, 4, 5 tags), so
+     every oac pair changes how many are gestured. Two-handed lexemes sit in the 0.4 and 0.25 slots
+     (the generic clip's last gesture and the tag oac's marginal pair adds), where a one-handed
+     gesture gave too small a change on screen. Accents (<emphasis>) are placed for rep: one at
+     least 0.4 s after the anchor of the 0.9 and 0.4 gestures (a stroke for rep -0.5 that rep -1
+     lacks), and the short 0.55 clause is followed by a long clause whose accents only a rep +1
+     horizon reaches. -->
 <utterance id="journey">
   <theme>
-    <function name="deictic:self" activation="0.9"><emphasis>I</emphasis></function> went
+    <function name="deictic:self" activation="0.9"><emphasis>I</emphasis></function> travelled
     <emphasis>north</emphasis> last <emphasis>winter</emphasis>.
   </theme>
   <rheme>
-    The road was <function name="emphasis" activation="0.25"><emphasis>long</emphasis></function>
-    and <emphasis>cold</emphasis>,
+    The road went <function name="shape:round" activation="0.25"><emphasis>round</emphasis></function>
+    and round the <emphasis>cold</emphasis> <emphasis>hills</emphasis>,
   </rheme>
   <rheme>
-    <function name="deictic:there" activation="0.55">up <emphasis>there</emphasis></function> the
-    snow was <emphasis>deep</emphasis>.
+    with <function name="size:big" activation="0.55"><emphasis>huge</emphasis></function> mountains,
   </rheme>
   <theme>
-    <function name="certainty:uncertain" activation="0.1"><emphasis>Maybe</emphasis></function>
-    I will go <emphasis>back</emphasis>,
+    and yet it was <function name="negation" activation="0.1"><emphasis>nothing</emphasis></function> like the
+    <emphasis>fields</emphasis> at <emphasis>home</emphasis>,
   </theme>
   <rheme>
-    <function name="determination" activation="0.4">I <emphasis>promise</emphasis></function>.
+    and, one morning, a lake <function name="emphasis:strong" activation="0.4"><emphasis>so</emphasis></function>
+    <emphasis>blue</emphasis>, like a <emphasis>mirror</emphasis>.
   </rheme>
 </utterance>

@@ -69,7 +69,8 @@ def test_a_non_monotone_claim_is_tested_between_its_sweep_ends_only() -> None:
 
 
 def test_rep_is_tested_on_the_strokes_the_gestures_perform() -> None:
-    """garden.xml, rep 0 -> +0.5: 12 -> 10 speed peaks (strokes merge) but 3 -> 4 strokes."""
+    """A spoken turn, rep 0 -> +0.5: 12 -> 10 speed peaks (strokes merge) but 3 -> 4 strokes (the
+    figures of an earlier garden.xml)."""
     claims = dict(load_profile("paper-2005").claims)
     g = ["point_you", "process_roll", "negation_sweep"]
     a = _clip("a", {}, {"n_strokes": 12.0}, gestures=g, strokes=[1, 1, 1])
@@ -82,8 +83,9 @@ def test_rep_is_tested_on_the_strokes_the_gestures_perform() -> None:
 
 
 def test_other_dimensions_are_tested_on_counted_gestures_and_strokes() -> None:
-    """market.xml, spc 0 -> -1: 15 -> 8 speed peaks (short strokes merge), the same gestures
-    and strokes: no rep or oac confound; a change of the performed strokes still is one."""
+    """A spoken turn, spc 0 -> -1: 15 -> 8 speed peaks (short strokes merge; an earlier
+    market.xml), the same gestures and strokes: no rep or oac confound; a change of the
+    performed strokes still is one."""
     claims = dict(load_profile("paper-2005").claims)
     g = ["wave_hello", "size_big", "stop_palm"]
     f = {"wrist_bbox_volume_m3": 0.02, "n_strokes": 15.0}
@@ -97,7 +99,7 @@ def test_other_dimensions_are_tested_on_counted_gestures_and_strokes() -> None:
 
 
 def test_hand_closure_changes_are_measured_against_a_tenth_of_its_range() -> None:
-    """market.xml's open hands (closure 0.013): rep -1 moves it to 0.036, 2 % of the range and
+    """Open hands (closure 0.013, an earlier market.xml): rep -1 moves it to 0.036, 2 % of the range and
     +176 % relative; not a pwr confound. A hand that pwr barely closes does not pass pwr's claim."""
     assert relative_change(0.0132, 0.0363) == pytest.approx(1.75, abs=0.01)
     assert relative_change(0.0132, 0.0363, 0.1) == pytest.approx(0.231)
@@ -164,6 +166,26 @@ def test_every_paper_study1_test_pair_passes_its_check(study1_clips: tuple[objec
         assert p90[0] < p90[1] < p90[2] and relative_change(p90[0], p90[2]) > 0.2
 
 
+def test_every_oac_and_rep_level_of_paper_study1_performs_a_different_turn(
+        study1_clips: tuple[object, dict]) -> None:
+    """With Festival's timings, as the build has them: on each utterance oac's five levels
+    perform 1..5 gestures, and rep's five levels strictly more strokes as rep rises, so no oac or
+    rep pair shows the same turn twice (the earlier utterances gave five rep pairs whose two
+    magnitudes were one motion: the accents they needed were not where the horizons reached)."""
+    d, recs = study1_clips
+
+    def level(base: str, dim: str, x: float) -> dict:
+        return next(r for s, r in recs.items()
+                    if s.base == base and s.values() == {**ZERO, dim: x})  # type: ignore[attr-defined]
+
+    for base in ("market", "garden", "journey"):
+        counts = [len(level(base, "oac", o)["gestures"]) for o in (0.4, 0.55, 0.7, 0.85, 1.0)]
+        assert counts == [1, 2, 3, 4, 5], (base, counts)
+        strokes = [sum(level(base, "rep", r)["strokes"]) for r in (-1.0, -0.5, 0.0, 0.5, 1.0)]
+        assert all(a < b for a, b in zip(strokes, strokes[1:])), (base, strokes)
+        assert strokes[0] == 3  # rep -1: one stroke per gesture of the generic turn
+
+
 def test_refined_pwr_and_tmp_move_different_speeds_on_spoken_turns(
         study1_clips: tuple[object, dict]) -> None:
     """Under refined a strong stroke is quicker, so the speed of the whole turn cannot tell pwr
@@ -181,8 +203,13 @@ def test_refined_pwr_and_tmp_move_different_speeds_on_spoken_turns(
     pairs = [p for p in d.pairs() if p.kind == "test"]  # type: ignore[attr-defined]
     pwr = [p for p in pairs if p.dimension == "pwr"]
     tmp = [p for p in pairs if p.dimension == "tmp"]
-    assert max(change(p, "p90_transition_speed_ms") for p in pwr) < 0.15  # measured <= 0.09
-    assert min(change(p, "p90_transition_speed_ms") for p in tmp) > 0.09  # measured >= 0.0999
+    # magnitude for magnitude, tmp moves the transitions more than pwr does (measured: at 0.5 pwr
+    # <= 0.041, tmp >= 0.170; at 1 pwr <= 0.173, the wind-up lengthening the preparation, tmp
+    # >= 0.303), and pwr stays well inside the others tolerance (0.35)
+    for m in (0.5, 1.0):
+        assert (max(change(p, "p90_transition_speed_ms") for p in pwr if p.magnitude == m)
+                < min(change(p, "p90_transition_speed_ms") for p in tmp if p.magnitude == m))
+    assert max(change(p, "p90_transition_speed_ms") for p in pwr) < 0.25
     # ... while on the whole turn's speed pwr-up moves more than the others check allows
     up = [p for p in pwr if p.direction > 0 and p.magnitude == 1.0]
     assert sum(change(p, "p90_wrist_speed_ms") > 0.35 for p in up) >= 2
