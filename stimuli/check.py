@@ -74,7 +74,7 @@ def relative_change(lo: float, hi: float, floor: float = 0.0) -> float:
 
 # Features bounded in [0, 1] whose low end is a common value: their changes are measured against
 # at least a tenth of that range. Hand closure is 0 for an open hand; an utterance of open-hand
-# gestures (market.xml: 0.013) moves it by 0.006-0.023 when the share of its in-use frames spent
+# gestures (the first market.xml: 0.013) moves it by 0.006-0.023 when the share of its in-use frames spent
 # blending from the rest hand (0.25) into the open shape changes (fewer repetitions, gestures
 # joining), which is 1-2 % of the range but 50-180 % of 0.013: a confound of the arithmetic, not
 # of the hands. A fist against an open hand still changes it by 8 to 10 of these units.
