@@ -182,7 +182,7 @@ def test_every_oac_and_rep_level_of_paper_study1_performs_a_different_turn(
         counts = [len(level(base, "oac", o)["gestures"]) for o in (0.4, 0.55, 0.7, 0.85, 1.0)]
         assert counts == [1, 2, 3, 4, 5], (base, counts)
         strokes = [sum(level(base, "rep", r)["strokes"]) for r in (-1.0, -0.5, 0.0, 0.5, 1.0)]
-        assert all(a < b for a, b in zip(strokes, strokes[1:])), (base, strokes)
+        assert all(a < b for a, b in zip(strokes[:-1], strokes[1:], strict=True)), (base, strokes)
         assert strokes[0] == 3  # rep -1: one stroke per gesture of the generic turn
 
 
