@@ -229,7 +229,7 @@ class Design:
                 out.append(PairSpec(f"{base.id}-catch-{k + 1}", base.id, "catch", None, None, 0.0,
                                     c, c))
         pool = [p for b in self.bases if b.id in self.practice_bases for p in self._test_pairs(b)]
-        picks = rng.sample(pool, min(self.practice, len(pool))) if pool else []
+        picks = self._practice_picks(pool, rng)
         for k, p in enumerate(picks):
             out.append(PairSpec(f"practice-{k + 1}-{p.id}", p.base, "practice", p.dimension,
                                 p.direction, p.magnitude, p.a, p.b))
@@ -238,6 +238,30 @@ class Design:
                 out.extend(PairSpec(f"example-{p.id}", p.base, "example", p.dimension, p.direction,
                                     p.magnitude, p.a, p.b) for p in self._test_pairs(b))
         return out
+
+    def _practice_picks(self, pool: list[PairSpec], rng: random.Random) -> list[PairSpec]:
+        """``practice`` pairs of the practice bases: the largest magnitude first (a smaller one
+        only when those run out), and one per dimension before any dimension comes twice.
+
+        Practice teaches the task, with feedback: a half-size change may be under the
+        perceptibility bar (paper-study1's lone practice gesture: pwr at 0.5 changes 1.2-1.4 % of
+        the figure's pixels), and feedback on a change the participant could not see teaches
+        guessing; the former random draw also gave two of four practice trials to one dimension."""
+        picks: list[PairSpec] = []
+        for m in sorted({p.magnitude for p in pool}, reverse=True):
+            by_dim: dict[str, list[PairSpec]] = {}
+            for p in pool:
+                if p.magnitude == m:
+                    by_dim.setdefault(p.dimension or "", []).append(p)
+            dims = sorted(by_dim)
+            rng.shuffle(dims)
+            for d in dims:
+                rng.shuffle(by_dim[d])
+            while len(picks) < self.practice and any(by_dim.values()):
+                for d in dims:
+                    if by_dim[d] and len(picks) < self.practice:
+                        picks.append(by_dim[d].pop())
+        return picks
 
     def reconciled(self) -> list[tuple[str, str]]:
         """(kept id, dropped id) of the pairs that would show the same clips as another pair.

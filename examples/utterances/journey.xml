@@ -14,11 +14,11 @@
     <emphasis>north</emphasis> last <emphasis>winter</emphasis>.
   </theme>
   <rheme>
-    The road went <function name="shape:round" activation="0.25"><emphasis>round</emphasis></function>
-    and round the <emphasis>cold</emphasis> <emphasis>hills</emphasis>,
+    <function name="size:big" activation="0.25"><emphasis>Huge</emphasis></function> old
+    <emphasis>towns</emphasis> went by, and <emphasis>cold</emphasis> <emphasis>hills</emphasis>,
   </rheme>
   <rheme>
-    with <function name="size:big" activation="0.55"><emphasis>huge</emphasis></function> mountains,
+    and <function name="shape:round" activation="0.55"><emphasis>round</emphasis></function>, snowy <emphasis>mountains</emphasis>,
   </rheme>
   <theme>
     and yet it was <function name="negation" activation="0.1"><emphasis>nothing</emphasis></function> like the

@@ -204,8 +204,8 @@ def test_refined_pwr_and_tmp_move_different_speeds_on_spoken_turns(
     pwr = [p for p in pairs if p.dimension == "pwr"]
     tmp = [p for p in pairs if p.dimension == "tmp"]
     # magnitude for magnitude, tmp moves the transitions more than pwr does (measured: at 0.5 pwr
-    # <= 0.041, tmp >= 0.170; at 1 pwr <= 0.173, the wind-up lengthening the preparation, tmp
-    # >= 0.303), and pwr stays well inside the others tolerance (0.35)
+    # <= 0.041, tmp >= 0.169; at 1 pwr <= 0.097, the wind-up lengthening the preparation, tmp
+    # >= 0.263), and pwr stays well inside the others tolerance (0.35)
     for m in (0.5, 1.0):
         assert (max(change(p, "p90_transition_speed_ms") for p in pwr if p.magnitude == m)
                 < min(change(p, "p90_transition_speed_ms") for p in tmp if p.magnitude == m))

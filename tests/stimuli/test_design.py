@@ -63,6 +63,26 @@ def test_catch_and_practice(tmp_path: Path, gesture_name: str) -> None:
     assert len(d.clips()) == len({c for p in all_pairs for c in (p.a, p.b)})
 
 
+def test_practice_shows_the_largest_change_of_distinct_dimensions(tmp_path: Path,
+                                                                  gesture_name: str) -> None:
+    """Practice gives feedback, so it shows each dimension at its clearest: magnitude 1 before
+    0.5, a new dimension before a second pair of one already shown; smaller magnitudes fill in
+    only when the largest runs out (here spc and flt at 1: 4 pairs; 5 asked)."""
+    text = GOOD.format(g=gesture_name).replace('dimensions = ["oac", "spc"]',
+                                               'dimensions = ["spc", "flt"]')
+    for n, seed in ((2, 1), (2, 7), (3, 1), (5, 1)):
+        src = text.replace("practice = 2", f"practice = {n}").replace("seed = 1", f"seed = {seed}")
+        d = load_design(write_design(tmp_path / f"d{n}-{seed}.toml", src))
+        practice = [p for p in d.pairs() if p.kind == "practice"]
+        assert len(practice) == n
+        first = practice[:4]  # spc and flt at magnitude 1, both directions: 4 pairs
+        assert all(p.magnitude == 1.0 for p in first)
+        assert {p.dimension for p in practice[:2]} == {"spc", "flt"}
+        if n == 5:
+            assert practice[4].magnitude == 0.5
+        assert len({p.id for p in practice}) == n  # no pair twice
+
+
 def test_low_vs_high_and_counterbalance(tmp_path: Path, gesture_name: str) -> None:
     text = GOOD.format(g=gesture_name).replace('"neutral_vs_modified"', '"low_vs_high"')
     text = text.replace('dimensions = ["oac", "spc"]', 'dimensions = ["pwr"]\ncounterbalance = true')
