@@ -8,7 +8,7 @@ STAMP  := $(VENV)/.installed-stamp
 # espeak-ng (its fallback) for speech tracks, Mesa for EGL rendering.
 APT_PACKAGES := chromium ffmpeg espeak-ng festival festvox-us-slt-hts libegl1 libgl1-mesa-dri libgles2
 
-.PHONY: setup system-deps demo test lint bench clean
+.PHONY: setup system-deps demo test check-designs lint bench clean
 
 setup: system-deps $(STAMP)
 
@@ -43,6 +43,12 @@ demo: setup
 TEST_WORKERS ?= auto
 test: lint
 	PYOPENGL_PLATFORM=egl $(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile
+
+# on demand, not in `make test`: the shipped paper-study1 designs built in full (640x480, 95 clips
+# each, about 3.5 min per design on 2 cores): checks, no repeated clips, every refined pair
+# perceptible (tests/stimuli/test_shipped_designs.py)
+check-designs: setup
+	GESTURELAB_FULL_DESIGNS=1 PYOPENGL_PLATFORM=egl $(PY) -m pytest -q tests/stimuli/test_shipped_designs.py
 
 # ruff on the whole tree; mypy on the packages listed in pyproject.toml's [tool.mypy]
 lint: setup
