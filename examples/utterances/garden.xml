@@ -3,11 +3,11 @@
      five tags of graded activation, one in each interval the oac levels of an utterance base cut
      (0.4, 0.55, 0.7, 0.85, 1.0 keep tags above 0.6, 0.45, 0.3, 0.15, 0: 1, 2, 3, 4, 5 tags), so
      every oac pair changes how many are gestured. Two-handed lexemes sit in the 0.4 and 0.25 slots
-     (the generic clip's last gesture and the tag oac's marginal pair adds), where a one-handed
-     gesture gave too small a change on screen. Accents (<emphasis>) are placed for rep: one at
-     least 0.4 s after the anchor of the 0.9 and 0.4 gestures (a stroke for rep -0.5 that rep -1
-     lacks), and the short 0.55 clause is followed by a long clause whose accents only a rep +1
-     horizon reaches. -->
+     (the tags the half-size oac pairs remove and add), where a one-handed gesture changed too
+     little on screen. Accents (<emphasis>) are placed for rep: early in
+     the 0.9 gesture's clause (a stroke rep -0.5 keeps, rep -1 not), soon after the 0.4 anchor (rep
+     0 keeps it, rep -0.5 not), and the short 0.55 clause is followed by a long one whose accents
+     only a rep +1 horizon reaches ("How the utterances are built" there). -->
 <utterance id="garden">
   <theme>
     <function name="greeting" activation="0.9"><emphasis>Hello</emphasis></function>, and a warm
